@@ -1,0 +1,29 @@
+//! cgp-env: the environment layer of cgp over MuJoCo 3.17 (through `mujoco-rs`).
+//!
+//! This crate owns everything that touches physics: loading MJCF ([`Sim`]), typed ids
+//! resolved once at construction ([`ids`]), divergence detection, and headless
+//! offscreen rendering ([`render`]). It never depends on burn.
+
+pub mod error;
+pub mod ids;
+mod mjcf;
+pub mod render;
+pub mod sim;
+
+pub use error::SimError;
+pub use ids::{ActuatorId, BodyId, CameraId, EqualityId, GeomId, JointId, KeyframeId, SiteId};
+pub use sim::Sim;
+
+/// The raw `mujoco-rs` bindings, for what the Sim layer does not wrap.
+pub use mujoco_rs as mujoco;
+
+/// The MuJoCo version this workspace is built against and provisions.
+pub const MUJOCO_VERSION: &str = env!("CGP_MUJOCO_VERSION");
+
+/// The version string reported by the loaded MuJoCo library (`mj_versionString`).
+pub fn mujoco_version() -> &'static str {
+    mujoco_rs::mujoco_version()
+}
+
+/// The folder the MuJoCo library was linked from (and is looked up in at run time).
+pub const MUJOCO_LIB_DIR: &str = env!("CGP_MUJOCO_LIB_DIR");

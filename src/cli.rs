@@ -1,0 +1,41 @@
+//! The clap command line: parsing, dispatch, and error reporting for `cgp`.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use crate::{demo, doctor};
+
+/// cgp: Contact-Grounded Policy in MuJoCo, headless.
+#[derive(Debug, Parser)]
+#[command(name = "cgp", bin_name = "cgp", version, about, long_about = None)]
+pub struct Cli {
+    /// What to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands of `cgp`.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Check the installation: MuJoCo library, offscreen rendering, burn backend, threads.
+    Doctor(doctor::DoctorArgs),
+    /// Run a short headless simulation and render one frame to PNG.
+    Demo(demo::DemoArgs),
+}
+
+/// Parses the arguments, runs the command and maps errors to a non-zero exit status.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Doctor(args) => doctor::run(&args),
+        Command::Demo(args) => demo::run(&args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("cgp: error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

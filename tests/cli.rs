@@ -1,0 +1,99 @@
+//! End-to-end tests of the `cgp` binary: `doctor`, `demo`, and the actionable failure
+//! when the MuJoCo library is missing.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn cgp(args: &[&str]) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_cgp"));
+    command.args(args);
+    command
+}
+
+fn run(command: &mut Command) -> (Output, String, String) {
+    let output = command.output().expect("cgp runs");
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    (output, stdout, stderr)
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("cgp-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+#[test]
+fn doctor_reports_mujoco_rendering_burn_and_threads() {
+    let (output, stdout, stderr) = run(&mut cgp(&["doctor"]));
+    assert!(
+        output.status.success(),
+        "doctor failed:\n{stdout}\n{stderr}"
+    );
+    assert!(stdout.contains("MuJoCo 3.17.0"), "{stdout}");
+    assert!(stdout.contains("offscreen rendering ok"), "{stdout}");
+    assert!(stdout.contains("burn flex backend"), "{stdout}");
+    assert!(stdout.contains("threads"), "{stdout}");
+    assert!(stdout.contains("all checks passed"), "{stdout}");
+}
+
+#[test]
+fn rayon_thread_count_follows_the_environment() {
+    let (output, stdout, _) = run(cgp(&["doctor"]).env("RAYON_NUM_THREADS", "3"));
+    assert!(output.status.success());
+    assert!(stdout.contains("3 threads"), "{stdout}");
+}
+
+#[test]
+fn a_missing_mujoco_library_says_to_run_setup() {
+    let empty = scratch("no-mujoco");
+    let (output, stdout, stderr) = run(cgp(&["doctor"]).env("CGP_MUJOCO_DIR", &empty));
+    assert_eq!(output.status.code(), Some(3), "{stdout}\n{stderr}");
+    assert!(
+        stderr.contains("MuJoCo 3.17.0 is not installed"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("scripts/setup.sh"), "{stderr}");
+    assert!(
+        stderr.contains(&empty.join("lib").display().to_string()),
+        "names the path: {stderr}"
+    );
+    std::fs::remove_dir_all(&empty).ok();
+}
+
+#[test]
+fn demo_runs_headless_and_writes_a_png() {
+    let dir = scratch("demo");
+    let png = dir.join("frames").join("demo.png");
+    let png_arg = png.display().to_string();
+    let (output, stdout, stderr) = run(&mut cgp(&[
+        "demo", "--png", &png_arg, "--width", "160", "--height", "120",
+    ]));
+    assert!(output.status.success(), "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("5/5 objects at rest on the table"),
+        "{stdout}"
+    );
+    let bytes = std::fs::read(&png).expect("PNG written");
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn demo_rejects_bad_arguments_by_name() {
+    let (output, _, stderr) = run(&mut cgp(&["demo", "--duration-secs=-1"]));
+    assert!(!output.status.success());
+    assert!(stderr.contains("--duration-secs"), "{stderr}");
+    let (output, _, stderr) = run(&mut cgp(&[
+        "demo",
+        "--width",
+        "4000",
+        "--png",
+        "/tmp/x.png",
+    ]));
+    assert!(!output.status.success());
+    assert!(
+        stderr.contains("4000x240") && stderr.contains("offscreen buffer"),
+        "{stderr}"
+    );
+}
