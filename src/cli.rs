@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use crate::{demo, doctor};
+use crate::{bench, demo, doctor, robots};
 
 /// cgp: Contact-Grounded Policy in MuJoCo, headless.
 #[derive(Debug, Parser)]
@@ -22,6 +22,10 @@ pub enum Command {
     Doctor(doctor::DoctorArgs),
     /// Run a short headless simulation and render one frame to PNG.
     Demo(demo::DemoArgs),
+    /// List the registered robots (arm, hand, state and action dimensions, tactile).
+    Robots(robots::RobotsArgs),
+    /// Run a benchmark and print the measured figures.
+    Bench(bench::BenchArgs),
 }
 
 /// Parses the arguments, runs the command and maps errors to a non-zero exit status.
@@ -30,6 +34,8 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Doctor(args) => doctor::run(&args),
         Command::Demo(args) => demo::run(&args),
+        Command::Robots(args) => robots::run(&args),
+        Command::Bench(args) => bench::run(&args),
     };
     match result {
         Ok(code) => code,

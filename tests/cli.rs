@@ -97,3 +97,61 @@ fn demo_rejects_bad_arguments_by_name() {
         "{stderr}"
     );
 }
+
+#[test]
+fn robots_json_reports_the_paper_dimensions() {
+    let (output, stdout, stderr) = run(&mut cgp(&["robots", "--json"]));
+    assert!(output.status.success(), "{stderr}");
+    let robots: serde_json::Value = serde_json::from_str(&stdout).expect("JSON");
+    let find = |name: &str| {
+        robots
+            .as_array()
+            .and_then(|a| a.iter().find(|r| r["name"] == name))
+            .cloned()
+    };
+    let ur = find("ur5e_dg5f").expect("ur5e_dg5f listed");
+    assert_eq!(
+        (
+            ur["hand_joints"].as_u64(),
+            ur["state_dim"].as_u64(),
+            ur["action_dim"].as_u64()
+        ),
+        (Some(20), Some(27), Some(29))
+    );
+    assert_eq!(ur["tactile_shape"], serde_json::json!([748, 3]));
+    let panda = find("panda_allegro").expect("panda_allegro listed");
+    assert_eq!(
+        (
+            panda["hand_joints"].as_u64(),
+            panda["state_dim"].as_u64(),
+            panda["action_dim"].as_u64()
+        ),
+        (Some(16), Some(23), Some(25))
+    );
+    assert_eq!(panda["tactile_shape"], serde_json::json!([4, 72, 72, 3]));
+}
+
+#[test]
+fn bench_control_measures_a_ratio_and_rejects_unknown_robots() {
+    let (output, stdout, stderr) = run(&mut cgp(&[
+        "bench",
+        "control",
+        "--robot",
+        "ur5e_dg5f",
+        "--steps",
+        "50",
+        "--repeats",
+        "1",
+        "--json",
+    ]));
+    assert!(output.status.success(), "{stderr}");
+    let rows: serde_json::Value = serde_json::from_str(&stdout).expect("JSON");
+    let ratio = rows[0]["ratio"].as_f64().expect("ratio");
+    assert!(ratio.is_finite() && ratio > 0.0, "{stdout}");
+    let (output, _, stderr) = run(&mut cgp(&["bench", "control", "--robot", "ur10"]));
+    assert!(!output.status.success());
+    assert!(
+        stderr.contains("available robots: ur5e_dg5f, panda_allegro"),
+        "{stderr}"
+    );
+}

@@ -79,6 +79,12 @@ pub enum SimError {
         /// Its actual length.
         got: usize,
     },
+    /// A timestep that is not a positive finite number.
+    #[error("timestep {timestep_secs} s must be a positive finite number")]
+    BadTimestep {
+        /// The rejected value.
+        timestep_secs: f64,
+    },
     /// MuJoCo could not allocate the simulation data.
     #[error("MuJoCo failed to allocate mjData")]
     AllocationFailed,

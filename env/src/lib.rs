@@ -2,16 +2,26 @@
 //!
 //! This crate owns everything that touches physics: loading MJCF ([`Sim`]), typed ids
 //! resolved once at construction ([`ids`]), divergence detection, and headless
-//! offscreen rendering ([`render`]). It never depends on burn.
+//! offscreen rendering ([`render`]), the robots ([`robot`]) with their compliance
+//! controller ([`control`]) driven through [`RobotSim`], the state/target layouts
+//! ([`spaces`]) and their rotation conventions ([`rotation`]), and kinematics helpers
+//! ([`kinematics`]). It never depends on burn.
 
+pub mod control;
 pub mod error;
 pub mod ids;
+pub mod kinematics;
 mod mjcf;
 pub mod render;
+pub mod robot;
+pub mod robot_sim;
+pub mod rotation;
 pub mod sim;
+pub mod spaces;
 
 pub use error::SimError;
 pub use ids::{ActuatorId, BodyId, CameraId, EqualityId, GeomId, JointId, KeyframeId, SiteId};
+pub use robot_sim::{RobotSim, RobotSimError};
 pub use sim::Sim;
 
 /// The raw `mujoco-rs` bindings, for what the Sim layer does not wrap.

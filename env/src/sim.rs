@@ -179,6 +179,44 @@ impl Sim {
         self.check_divergence()
     }
 
+    /// The first half of a step (`mj_step1`: kinematics, inertia, bias forces), after
+    /// which a controller reads the state and writes `ctrl`; finish with [`Sim::step2`].
+    ///
+    /// # Errors
+    /// [`SimError::StillDiverged`] after an unreset divergence.
+    pub fn step1(&mut self) -> Result<(), SimError> {
+        if let Some(reason) = &self.diverged {
+            return Err(SimError::StillDiverged(Box::new(reason.clone())));
+        }
+        self.data.step1();
+        Ok(())
+    }
+
+    /// The second half of a step (`mj_step2`), with the divergence checks of [`Sim::step`].
+    ///
+    /// # Errors
+    /// As [`Sim::step`].
+    pub fn step2(&mut self) -> Result<(), SimError> {
+        if let Some(reason) = &self.diverged {
+            return Err(SimError::StillDiverged(Box::new(reason.clone())));
+        }
+        self.data.step2();
+        self.check_divergence()
+    }
+
+    /// Sets the physics timestep (`opt.timestep`).
+    ///
+    /// # Errors
+    /// [`SimError::BadTimestep`] unless it is positive and finite.
+    pub fn set_timestep_secs(&mut self, timestep_secs: f64) -> Result<(), SimError> {
+        if !(timestep_secs.is_finite() && timestep_secs > 0.0) {
+            return Err(SimError::BadTimestep { timestep_secs });
+        }
+        // SAFETY: the timestep is a plain option; changing it changes no size or index.
+        unsafe { self.data.model_mut().opt_mut().timestep = timestep_secs };
+        Ok(())
+    }
+
     /// Runs `n` physics steps, stopping at the first divergence.
     ///
     /// # Errors

@@ -1,0 +1,116 @@
+//! Named-slice layouts of the state x_t and the controller target a_t, so that no code
+//! hard-codes offsets.
+//!
+//! - State x_t = [ee_pos (3, m, world), ee_quat (4, wxyz, sign-canonical), hand_qpos (n_h, rad)]:
+//!   27 for UR5e + DG-5F, 23 for Panda + Allegro.
+//! - Target a_t = [ee_pos (3, m, world), ee_rot6d (6, see [`crate::rotation`]), hand_qpos (n_h, rad)]:
+//!   29 and 25.
+
+use std::ops::Range;
+
+use serde::Serialize;
+
+/// One named field of a [`Layout`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Field {
+    /// The field's name, e.g. `ee_pos`.
+    pub name: &'static str,
+    /// Its slice of the flat vector.
+    pub range: Range<usize>,
+}
+
+/// A flat vector split into consecutive named fields.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Layout {
+    fields: Vec<Field>,
+}
+
+/// Field names of the state and target layouts.
+pub mod names {
+    /// End-effector position, metres, world frame.
+    pub const EE_POS: &str = "ee_pos";
+    /// End-effector orientation, unit quaternion wxyz, sign-canonical.
+    pub const EE_QUAT: &str = "ee_quat";
+    /// End-effector orientation, rot6D.
+    pub const EE_ROT6D: &str = "ee_rot6d";
+    /// Hand joint positions (state) or targets (action), radians.
+    pub const HAND_QPOS: &str = "hand_qpos";
+}
+
+impl Layout {
+    /// Builds a layout from `(name, length)` pairs, in order.
+    pub fn new(fields: &[(&'static str, usize)]) -> Self {
+        let mut start = 0;
+        let fields = fields
+            .iter()
+            .map(|&(name, len)| {
+                let field = Field {
+                    name,
+                    range: start..start + len,
+                };
+                start += len;
+                field
+            })
+            .collect();
+        Self { fields }
+    }
+
+    /// The state layout for a hand with `hand_joints` joints.
+    pub fn state(hand_joints: usize) -> Self {
+        Self::new(&[
+            (names::EE_POS, 3),
+            (names::EE_QUAT, 4),
+            (names::HAND_QPOS, hand_joints),
+        ])
+    }
+
+    /// The controller-target (action) layout for a hand with `hand_joints` joints.
+    pub fn target(hand_joints: usize) -> Self {
+        Self::new(&[
+            (names::EE_POS, 3),
+            (names::EE_ROT6D, 6),
+            (names::HAND_QPOS, hand_joints),
+        ])
+    }
+
+    /// Total length of the flat vector.
+    pub fn dim(&self) -> usize {
+        self.fields.last().map_or(0, |f| f.range.end)
+    }
+
+    /// The fields, in order.
+    pub fn fields(&self) -> &[Field] {
+        &self.fields
+    }
+
+    /// The slice of field `name`, if the layout has it.
+    pub fn range(&self, name: &str) -> Option<Range<usize>> {
+        self.fields
+            .iter()
+            .find(|f| f.name == name)
+            .map(|f| f.range.clone())
+    }
+
+    /// The field that owns flat index `index`.
+    pub fn field_of(&self, index: usize) -> Option<&Field> {
+        self.fields.iter().find(|f| f.range.contains(&index))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layouts_have_the_paper_dimensions() {
+        assert_eq!(Layout::state(20).dim(), 27);
+        assert_eq!(Layout::target(20).dim(), 29);
+        assert_eq!(Layout::state(16).dim(), 23);
+        assert_eq!(Layout::target(16).dim(), 25);
+        let target = Layout::target(16);
+        assert_eq!(target.range(names::EE_ROT6D), Some(3..9));
+        assert_eq!(target.range(names::HAND_QPOS), Some(9..25));
+        assert_eq!(target.field_of(8).map(|f| f.name), Some(names::EE_ROT6D));
+        assert_eq!(target.range("gripper"), None);
+    }
+}
