@@ -207,3 +207,27 @@ fn target_round_trips_through_the_flat_action() {
     assert_eq!(back.hand_qpos, target.hand_qpos);
     assert_eq!(target.to_state().len(), spec.state_layout().dim());
 }
+
+#[test]
+fn agent_and_wrist_cameras_render_every_robot() {
+    use cgp_env::render::{OffscreenCamera, View};
+    for spec in &ROBOTS {
+        let mut env = common::load(spec.name);
+        let agent = env
+            .sim()
+            .camera_id("agentview")
+            .expect("the base scene has an agent view");
+        let wrist = env.robot().wrist_camera;
+        for camera in [agent, wrist] {
+            let mut cam =
+                OffscreenCamera::new(env.sim(), View::Fixed(camera), 96, 96).expect("EGL");
+            let rgb = cam.render(env.sim_mut()).expect("frame").to_vec();
+            let distinct: std::collections::BTreeSet<&[u8]> = rgb.chunks_exact(3).collect();
+            assert!(
+                distinct.len() > 20,
+                "{} camera {camera:?}: a nearly uniform frame",
+                spec.name
+            );
+        }
+    }
+}

@@ -10,7 +10,7 @@ pub use registry::{
 };
 
 use crate::error::SimError;
-use crate::ids::{ActuatorId, JointId, SiteId};
+use crate::ids::{ActuatorId, CameraId, JointId, SiteId};
 use crate::rotation::{canonical_wxyz, rotation_from_xmat};
 use crate::sim::Sim;
 
@@ -169,6 +169,8 @@ pub struct Robot {
     pub ee_site: SiteId,
     /// The fingertip sites.
     pub fingertips: Vec<SiteId>,
+    /// The camera mounted on the hand.
+    pub wrist_camera: CameraId,
     /// The home configuration, arm joints then hand joints.
     pub home: Vec<f64>,
 }
@@ -187,6 +189,7 @@ impl Robot {
             .iter()
             .map(|s| sim.site_id(s))
             .collect::<Result<_, _>>()?;
+        let wrist_camera = sim.camera_id(spec.wrist_camera)?;
         let home = read_numeric(sim, spec.home_numeric).unwrap_or_default();
         let expected = arm.len() + hand.len();
         if home.len() != expected {
@@ -203,6 +206,7 @@ impl Robot {
             hand,
             ee_site,
             fingertips,
+            wrist_camera,
             home,
         })
     }
