@@ -22,7 +22,7 @@
 -->
 <mujoco model="cgp_base">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" integrator="implicitfast"/>
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
 
   <visual>
     <global offwidth="640" offheight="480"/>

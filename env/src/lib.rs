@@ -18,6 +18,7 @@ pub mod robot_sim;
 pub mod rotation;
 pub mod sim;
 pub mod spaces;
+pub mod tactile;
 
 pub use error::SimError;
 pub use ids::{ActuatorId, BodyId, CameraId, EqualityId, GeomId, JointId, KeyframeId, SiteId};

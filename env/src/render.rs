@@ -193,7 +193,9 @@ pub fn probe() -> Result<RenderProbe, RenderError> {
     let mut cam = OffscreenCamera::new(&sim, View::Fixed(camera), 64, 64)?;
     let rgb = cam.render(&mut sim)?;
     let first_frame_secs = start.elapsed().as_secs_f64();
-    let corner = [rgb[0], rgb[1], rgb[2]];
+    let Some(corner) = rgb.get(..3) else {
+        return Err(RenderError::Failed("the probe frame is empty".into()));
+    };
     let differing = rgb.chunks_exact(3).filter(|px| *px != corner).count();
     let drawn_fraction = differing as f64 / (rgb.len() / 3) as f64;
     if drawn_fraction == 0.0 {

@@ -83,14 +83,10 @@ pub struct ConfigError {
 }
 
 impl ControlConfig {
-    /// Defaults for the UR5e + DG-5F.
-    ///
-    /// The arm stiffness (300 1/s² translational, 300 rotational, critically damped) settles
-    /// a 5 cm / 20° step within ~0.4 s. The hand's Kp = 5 N·m/rad keeps gravity sag of a
-    /// horizontal DG-5F finger under ~0.015 rad and saturates at 0.3 rad error against the
-    /// 1.5 N·m torque cap; Kd = 0.15 N·m·s/rad is about critical with the 1.5e-3 kg·m²
-    /// armature of the model.
-    pub fn ur5e_dg5f() -> Self {
+    /// The shared defaults with the given hand gains: 2 ms physics, 5 Hz policy, linear
+    /// setpoint interpolation, and an arm stiffness of 300 1/s² on every translational and
+    /// rotational axis, critically damped, which settles a 5 cm / 20° step in ~0.5 s.
+    fn with_hand(hand: HandGains) -> Self {
         Self {
             timestep_secs: 0.002,
             policy_hz: 5.0,
@@ -102,37 +98,34 @@ impl ControlConfig {
                 kp_null: 10.0,
                 null_damping_ratio: 1.0,
             },
-            hand: HandGains {
-                kp: 5.0,
-                kd: 0.15,
-                torque_limit_nm: 1.5,
-            },
+            hand,
         }
+    }
+
+    /// Defaults for the UR5e + DG-5F.
+    ///
+    /// The hand's Kp = 5 N·m/rad keeps gravity sag of a horizontal DG-5F finger under
+    /// ~0.015 rad and saturates at 0.3 rad error against the 1.5 N·m torque cap;
+    /// Kd = 0.15 N·m·s/rad is about critical with the 1.5e-3 kg·m² armature of the model.
+    pub fn ur5e_dg5f() -> Self {
+        Self::with_hand(HandGains {
+            kp: 5.0,
+            kd: 0.15,
+            torque_limit_nm: 1.5,
+        })
     }
 
     /// Defaults for the Panda + Allegro.
     ///
-    /// Same arm impedance as the UR5e. The Allegro PD (Kp = 4 N·m/rad, Kd = 0.12) is
-    /// stiffer than the vendor's 1 N·m/rad home-motion loop so that gravity sag stays below
-    /// ~0.015 rad with the heavier Digit360 fingertips; the 0.9 N·m cap is the V5 stall torque.
+    /// The Allegro PD (Kp = 4 N·m/rad, Kd = 0.12) is stiffer than the vendor's 1 N·m/rad
+    /// home-motion loop so that gravity sag stays below ~0.015 rad with the heavier
+    /// Digit360 fingertips; the 0.9 N·m cap is the V5 stall torque.
     pub fn panda_allegro() -> Self {
-        Self {
-            timestep_secs: 0.002,
-            policy_hz: 5.0,
-            interpolation: Interpolation::Linear,
-            arm: ArmGains {
-                kp_pos: [300.0; 3],
-                kp_rot: [300.0; 3],
-                damping_ratio: 1.0,
-                kp_null: 10.0,
-                null_damping_ratio: 1.0,
-            },
-            hand: HandGains {
-                kp: 4.0,
-                kd: 0.12,
-                torque_limit_nm: 0.9,
-            },
-        }
+        Self::with_hand(HandGains {
+            kp: 4.0,
+            kd: 0.12,
+            torque_limit_nm: 0.9,
+        })
     }
 
     /// Physics steps per policy step.

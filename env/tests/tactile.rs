@@ -1,0 +1,274 @@
+//! The DG-5F taxel array: layout, force conservation in a scripted press-and-slide,
+//! locality, shear direction, zeros without contact, and determinism.
+
+mod common;
+
+use cgp_env::mujoco::prelude::{MjSpec, MjtGeomBase, MjtJoint};
+use cgp_env::mujoco::wrappers::SpecItem;
+use cgp_env::robot::{assets_dir, robot_spec};
+use cgp_env::tactile::{DG5F_TAXELS, TaxelArray, geom_contact_force};
+use cgp_env::{RobotSim, Sim};
+use nalgebra::Vector3;
+
+const PROBE_RADIUS_M: f64 = 0.008;
+
+/// Mass of the probe sphere, kg.
+const PROBE_MASS_KG: f64 = 0.05;
+/// Stiffness of the PD that drives the probe along its path, N/m.
+const PROBE_KP: f64 = 2000.0;
+
+/// The DG-5F scene with a sphere probe 1 cm off the middle of the index proximal phalanx.
+/// The probe is a dynamic body on three slide joints (so MuJoCo sees its velocity and
+/// friction acts on real slip), driven along its path by a PD force. Returns the env,
+/// the array, the probe's start, and the press point's normal and t1 (world).
+fn press_scene() -> (
+    RobotSim,
+    TaxelArray,
+    Vector3<f64>,
+    Vector3<f64>,
+    Vector3<f64>,
+) {
+    let spec = robot_spec("ur5e_dg5f").expect("registered");
+    let home = common::load(spec.name);
+    let array = TaxelArray::dg5f(home.sim()).expect("layout");
+    let region = array
+        .layout()
+        .regions
+        .iter()
+        .find(|r| r.name == "index_proximal")
+        .expect("region")
+        .clone();
+    let frames = array.layout().world_frames(home.sim());
+    let centroid = region
+        .taxels
+        .clone()
+        .map(|k| frames[k][0])
+        .sum::<Vector3<f64>>()
+        / region.taxels.len() as f64;
+    let mid = region
+        .taxels
+        .clone()
+        .min_by(|&a, &b| {
+            (frames[a][0] - centroid)
+                .norm()
+                .total_cmp(&(frames[b][0] - centroid).norm())
+        })
+        .expect("taxels");
+    let [p, n, t1, _] = frames[mid];
+    let start = p + n * (PROBE_RADIUS_M + 0.01);
+    let mut mjspec = MjSpec::from_xml(assets_dir().join(spec.scene_file)).expect("spec");
+    let probe = mjspec
+        .world_body_mut()
+        .add_body()
+        .with_name("probe")
+        .with_pos([start.x, start.y, start.z]);
+    for axis in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
+        let name =
+            ["probe_x", "probe_y", "probe_z"][axis.iter().position(|&a| a == 1.0).unwrap_or(0)];
+        probe
+            .add_joint()
+            .with_name(name)
+            .with_type(MjtJoint::mjJNT_SLIDE)
+            .with_axis(axis);
+    }
+    probe
+        .add_geom()
+        .with_type(MjtGeomBase::mjGEOM_SPHERE)
+        .with_size([PROBE_RADIUS_M, 0.0, 0.0])
+        .with_mass(PROBE_MASS_KG);
+    let sim =
+        Sim::from_model(mjspec.compile().expect("compiles"), "press scene".into()).expect("data");
+    let mut env = RobotSim::new(sim, spec, (spec.default_control)()).expect("robot");
+    env.reset_home();
+    let array = TaxelArray::dg5f(env.sim()).expect("layout");
+    (env, array, start, n, t1)
+}
+
+/// Drives the probe towards `pos` (world) with a critically damped PD plus gravity
+/// compensation, and steps once.
+fn step_probe(env: &mut RobotSim, start: Vector3<f64>, pos: Vector3<f64>) {
+    let sim = env.sim_mut();
+    let joint = sim.joint_id("probe_x").expect("probe joints");
+    let (qadr, dadr) = (
+        sim.model().jnt_qposadr()[joint.index()] as usize,
+        sim.model().jnt_dofadr()[joint.index()] as usize,
+    );
+    let kd = 2.0 * (PROBE_KP * PROBE_MASS_KG).sqrt();
+    let gravity = [0.0, 0.0, 9.81 * PROBE_MASS_KG];
+    let data = sim.data_mut();
+    for k in 0..3 {
+        let (q, v) = (data.qpos()[qadr + k], data.qvel()[dadr + k]);
+        data.qfrc_applied_mut()[dadr + k] =
+            PROBE_KP * (pos[k] - start[k] - q) - kd * v + gravity[k];
+    }
+    env.step().expect("stable");
+}
+
+/// Press 2 mm deep over 0.5 s, hold 0.3 s, slide 8 mm along the finger over 0.3 s
+/// (`slide` = +1 distally, −1 proximally). Calls `check` after every step with the phase
+/// (0 press, 1 hold, 2 slide) and the progress through it.
+fn press_and_slide(
+    slide: f64,
+    mut check: impl FnMut(&RobotSim, &TaxelArray, usize, f64),
+) -> Vec<Vec<[f64; 3]>> {
+    let (mut env, mut array, start, n, t1) = press_scene();
+    let dt = env.sim().timestep_secs();
+    let travel = 0.01 + 0.002;
+    let mut frames = Vec::new();
+    let phases = [(0.5, 0usize), (0.3, 1), (0.3, 2)];
+    let mut pos = start;
+    for (secs, phase) in phases {
+        let steps = (secs / dt).round() as usize;
+        for k in 1..=steps {
+            let a = k as f64 / steps as f64;
+            pos = match phase {
+                0 => start - n * (travel * a),
+                1 => pos,
+                _ => start - n * travel + t1 * (slide * 0.008 * a),
+            };
+            step_probe(&mut env, start, pos);
+            array.compute(env.sim());
+            check(&env, &array, phase, a);
+            frames.push(array.forces().to_vec());
+        }
+    }
+    frames
+}
+
+#[test]
+fn the_layout_has_748_taxels_on_the_geom_surfaces() {
+    let env = common::load("ur5e_dg5f");
+    let array = TaxelArray::dg5f(env.sim()).expect("layout");
+    let layout = array.layout();
+    assert_eq!(layout.len(), DG5F_TAXELS);
+    assert_eq!(layout.regions.len(), 21);
+    for t in &layout.taxels {
+        let n = Vector3::from(t.normal);
+        let t1 = Vector3::from(t.t1);
+        assert!((n.norm() - 1.0).abs() < 1e-9 && (t1.norm() - 1.0).abs() < 1e-9);
+        assert!(n.dot(&t1).abs() < 1e-9, "tangent frames are orthonormal");
+    }
+    // Deterministic: generated twice, identical.
+    assert_eq!(
+        TaxelArray::dg5f(env.sim()).expect("layout").layout(),
+        layout
+    );
+}
+
+#[test]
+fn no_contact_gives_all_zeros() {
+    let mut env = common::load("ur5e_dg5f");
+    common::run_secs(&mut env, 0.5);
+    let mut array = TaxelArray::dg5f(env.sim()).expect("layout");
+    assert!(array.compute(env.sim()).iter().flatten().all(|&v| v == 0.0));
+}
+
+#[test]
+fn taxel_forces_sum_to_mujocos_contact_force_per_geom() {
+    let mut checked = 0;
+    let mut worst_rel: f64 = 0.0;
+    press_and_slide(1.0, |env, array, _, _| {
+        for region in &array.layout().regions {
+            let mujoco = geom_contact_force(env.sim(), region.geom.index());
+            let ours: Vector3<f64> = array.world_forces()[region.taxels.clone()].iter().sum();
+            if mujoco.norm() > 1e-6 {
+                let rel = (ours - mujoco).norm() / mujoco.norm();
+                worst_rel = worst_rel.max(rel);
+                checked += 1;
+            } else {
+                assert!(ours.norm() < 1e-9, "{}: force without contact", region.name);
+            }
+        }
+    });
+    eprintln!(
+        "conservation: {checked} geom-steps in contact, worst relative error {worst_rel:.2e}"
+    );
+    assert!(
+        checked > 300,
+        "the probe must be in contact for most of the run ({checked})"
+    );
+    assert!(worst_rel < 0.01, "worst relative error {worst_rel}");
+}
+
+#[test]
+fn a_press_lights_only_that_phalanx_peaking_nearest_the_contact_and_shear_follows_the_slide() {
+    for slide in [1.0, -1.0] {
+        let (mut pressed, mut slid) = (0, 0);
+        press_and_slide(slide, |env, array, phase, progress| {
+            let layout = array.layout();
+            let region = layout
+                .regions
+                .iter()
+                .find(|r| r.name == "index_proximal")
+                .expect("region");
+            let forces = array.forces();
+            let lit: Vec<usize> = (0..layout.len())
+                .filter(|&k| forces[k] != [0.0; 3])
+                .collect();
+            if lit.is_empty() {
+                return;
+            }
+            assert!(
+                lit.iter().all(|k| region.taxels.contains(k)),
+                "only the pressed phalanx lights: {lit:?}"
+            );
+            if phase == 1 {
+                pressed += 1;
+                let g = region.geom.index() as i32;
+                let contact = env
+                    .sim()
+                    .data()
+                    .contact()
+                    .iter()
+                    .find(|c| c.geom1 == g || c.geom2 == g)
+                    .expect("contact");
+                let frames = layout.world_frames(env.sim());
+                let dist = |k: usize| (frames[k][0] - Vector3::from(contact.pos)).norm();
+                let nearest = region
+                    .taxels
+                    .clone()
+                    .min_by(|&a, &b| dist(a).total_cmp(&dist(b)))
+                    .expect("taxels");
+                let peak = region
+                    .taxels
+                    .clone()
+                    .max_by(|&a, &b| forces[a][0].total_cmp(&forces[b][0]))
+                    .expect("taxels");
+                assert_eq!(peak, nearest, "peak at the taxel nearest the contact");
+                assert!(forces[peak][0] > 0.0, "compressive normal is positive");
+            }
+            if phase == 2 && progress > 0.5 {
+                slid += 1;
+                // Every lit taxel is dragged along the slide: shear-x (t1, towards the tip)
+                // has the slide's sign.
+                for &k in &lit {
+                    assert!(
+                        forces[k][1] * slide > 0.0,
+                        "slide {slide} at {progress:.2}: taxel {k} shear-x {} of {:?}",
+                        forces[k][1],
+                        lit.iter().map(|&k| forces[k]).collect::<Vec<_>>()
+                    );
+                }
+            }
+        });
+        assert!(
+            pressed > 100 && slid > 50,
+            "slide {slide}: {pressed} pressed, {slid} sliding steps"
+        );
+    }
+}
+
+#[test]
+fn outputs_are_identical_across_runs_and_thread_counts() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        pool.install(|| press_and_slide(1.0, |_, _, _, _| {}))
+    };
+    let one = run(1);
+    let two = run(2);
+    assert!(one == two, "taxel forces differ between 1 and 2 threads");
+    assert!(one.iter().flatten().flatten().any(|&v| v != 0.0));
+}
