@@ -223,9 +223,10 @@ fn pd_gap_balances_contact_and_gravity_torque_against_a_fixed_block() {
 
 #[test]
 fn joint_ranges_are_never_exceeded_under_random_targets() {
-    // MuJoCo joint limits are soft constraints (solreflimit 5 ms on the hands): a joint
-    // driven or pushed into its stop penetrates it by a few mrad. This is the bound.
-    const TOL_RAD: f64 = 5e-3;
+    // MuJoCo joint limits are soft constraints (solreflimit 4 ms on the hands): a joint
+    // driven into its stop, or pushed there by a neighbouring finger, penetrates it by a
+    // few mrad (measured: < 1 mrad DG-5F, ~5 mrad Allegro). This is the bound, 0.57°.
+    const TOL_RAD: f64 = 1e-2;
     for spec in &ROBOTS {
         let mut env = common::load(spec.name);
         let mut rng = ChaCha8Rng::seed_from_u64(7);

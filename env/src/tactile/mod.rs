@@ -1,6 +1,7 @@
 //! Tactile sensing. The whole-hand taxel array ([`TaxelArray`]) synthesises, at every
 //! control step, a 3-component force per taxel (normal, shear-x, shear-y, N, in each
-//! taxel's frame) from MuJoCo's contacts on the sensorised geoms.
+//! taxel's frame) from MuJoCo's contacts on the sensorised geoms; the simulated Digit360
+//! fingertips ([`digit360`]) render RGB tactile images.
 //!
 //! **Physics gives the magnitude, geometry the spread.** For each contact on a
 //! sensorised geom, the contact force that geom receives (`mj_contactForce`, rotated to
@@ -19,6 +20,7 @@
 //! ([`NoiseConfig`], off by default) adds zero-mean Gaussian noise to every component.
 
 pub mod dg5f;
+pub mod digit360;
 pub mod layout;
 mod sdf;
 
@@ -27,6 +29,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 pub use dg5f::{DG5F_TAXELS, dg5f_regions};
+pub use digit360::{DIGIT360_FINGERS, Digit360Array, Digit360Config, Digit360Error};
 pub use layout::{LayoutError, Patch, Region, RegionSpec, Taxel, TaxelLayout};
 
 use crate::sim::Sim;
