@@ -28,6 +28,8 @@ pub struct BenchArgs {
 pub enum Bench {
     /// Control step (controller + mj_step) vs bare mj_step.
     Control(ControlBenchArgs),
+    /// Tactile synthesis vs mj_step, Digit360 frame time, camera frame time.
+    Sensors(crate::bench_sensors::SensorBenchArgs),
 }
 
 /// Arguments of `cgp bench control`.
@@ -64,6 +66,7 @@ struct ControlBench {
 pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     match &args.which {
         Bench::Control(a) => control(a),
+        Bench::Sensors(a) => crate::bench_sensors::run(a),
     }
 }
 
@@ -138,7 +141,8 @@ fn one_repeat(env: &mut RobotSim, steps: usize) -> anyhow::Result<(f64, f64)> {
     Ok((controlled, bare))
 }
 
-fn median(values: &mut [f64]) -> f64 {
+/// The median (upper middle) of `values`.
+pub(crate) fn median(values: &mut [f64]) -> f64 {
     values.sort_by(f64::total_cmp);
     values[values.len() / 2]
 }

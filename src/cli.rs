@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use crate::{bench, demo, doctor, robots};
+use crate::{bench, demo, doctor, record, robots, sensors};
 
 /// cgp: Contact-Grounded Policy in MuJoCo, headless.
 #[derive(Debug, Parser)]
@@ -24,6 +24,10 @@ pub enum Command {
     Demo(demo::DemoArgs),
     /// List the registered robots (arm, hand, state and action dimensions, tactile).
     Robots(robots::RobotsArgs),
+    /// Describe a robot's tactile sensors (taxel layout or Digit360s).
+    Sensors(sensors::SensorsArgs),
+    /// Write a rerun recording of a scripted scenario.
+    Record(record::RecordArgs),
     /// Run a benchmark and print the measured figures.
     Bench(bench::BenchArgs),
 }
@@ -35,6 +39,8 @@ pub fn main() -> ExitCode {
         Command::Doctor(args) => doctor::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Robots(args) => robots::run(&args),
+        Command::Sensors(args) => sensors::run(&args),
+        Command::Record(args) => record::run(&args),
         Command::Bench(args) => bench::run(&args),
     };
     match result {

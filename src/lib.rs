@@ -2,7 +2,11 @@
 //! together. Only this package sees both cgp-tasks and cgp-policy.
 
 pub mod bench;
+pub mod bench_sensors;
 pub mod cli;
 pub mod demo;
 pub mod doctor;
+pub mod record;
 pub mod robots;
+pub mod sensors;
+pub mod viz;

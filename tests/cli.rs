@@ -155,3 +155,47 @@ fn bench_control_measures_a_ratio_and_rejects_unknown_robots() {
         "{stderr}"
     );
 }
+
+#[test]
+fn sensors_json_reports_748_taxels_and_four_digit360s() {
+    let (output, stdout, stderr) = run(&mut cgp(&["sensors", "--robot", "ur5e_dg5f", "--json"]));
+    assert!(output.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).expect("JSON");
+    assert_eq!(v["taxels"].as_u64(), Some(748));
+    assert_eq!(v["layout"].as_array().map(Vec::len), Some(748));
+    let per_region: u64 = v["regions"]
+        .as_array()
+        .expect("regions")
+        .iter()
+        .filter_map(|r| r["taxels"].as_u64())
+        .sum();
+    assert_eq!(per_region, 748);
+    let (output, stdout, stderr) =
+        run(&mut cgp(&["sensors", "--robot", "panda_allegro", "--json"]));
+    assert!(output.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).expect("JSON");
+    let sensors = v["sensors"].as_array().expect("sensors");
+    assert_eq!(sensors.len(), 4);
+    assert!(
+        sensors
+            .iter()
+            .all(|s| s["height"] == 72 && s["width"] == 72 && s["channels"] == 3)
+    );
+}
+
+#[test]
+fn record_press_writes_an_rrd_for_each_robot() {
+    let dir = scratch("rrd");
+    for robot in ["ur5e_dg5f", "panda_allegro"] {
+        let path = dir.join(format!("{robot}.rrd"));
+        let path_arg = path.display().to_string();
+        let (output, stdout, stderr) = run(&mut cgp(&[
+            "record", "press", "--robot", robot, "--out", &path_arg,
+        ]));
+        assert!(output.status.success(), "{stdout}\n{stderr}");
+        let bytes = std::fs::read(&path).expect("rrd written");
+        assert!(bytes.len() > 10_000, "{robot}: {} bytes", bytes.len());
+        assert_eq!(&bytes[..4], b"RRF2", "{robot}: rerun file magic");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

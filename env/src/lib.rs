@@ -12,6 +12,7 @@ pub mod error;
 pub mod ids;
 pub mod kinematics;
 mod mjcf;
+pub mod observation;
 pub mod render;
 pub mod robot;
 pub mod robot_sim;

@@ -1,0 +1,178 @@
+//! `cgp bench sensors`: the cost of sensing, measured in contact.
+//!
+//! - tactile array: `TaxelArray::compute` per control step as a ratio to the control step
+//!   (`mj_step` + controller) it follows, with the DG-5F pressed onto the table;
+//! - Digit360: frame time per sensor, with the Allegro's domes pressed onto the table and
+//!   without contact;
+//! - cameras: one RGB frame at the CPU default (90 × 160) and at the paper's sizes.
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use cgp_env::RobotSim;
+use cgp_env::observation::CameraConfig;
+use cgp_env::render::{OffscreenCamera, View};
+use cgp_env::tactile::{Digit360Array, Digit360Config, TaxelArray};
+use clap::Args;
+use serde_json::json;
+
+use crate::bench::median;
+
+/// Arguments of `cgp bench sensors`.
+#[derive(Debug, Args)]
+pub struct SensorBenchArgs {
+    /// Control steps (tactile array) or frames (Digit360, cameras) per repeat.
+    #[arg(long, default_value_t = 500)]
+    pub steps: usize,
+    /// Repeats; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the sensing benchmarks.
+///
+/// # Errors
+/// A model, sensor or renderer that cannot be set up, or a divergence.
+pub fn run(args: &SensorBenchArgs) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(
+        args.steps > 0 && args.repeats > 0,
+        "--steps and --repeats must be positive"
+    );
+    let tactile = tactile_array(args)?;
+    let digit = digit360(args)?;
+    let cameras = cameras(args)?;
+    let report = json!({"tactile_array": tactile, "digit360": digit, "cameras": cameras});
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "tactile array (DG-5F on the table, {} hand contacts): compute {:.2} us, control step {:.2} us, ratio {:.3}",
+            tactile["hand_contacts"],
+            tactile["compute_us"].as_f64().unwrap_or(0.0),
+            tactile["step_us"].as_f64().unwrap_or(0.0),
+            tactile["ratio"].as_f64().unwrap_or(0.0)
+        );
+        println!(
+            "digit360 (72x72): {:.3} ms per sensor in contact ({} domes touching), {:.3} ms without contact",
+            digit["contact_ms_per_sensor"].as_f64().unwrap_or(0.0),
+            digit["sensors_in_contact"],
+            digit["free_ms_per_sensor"].as_f64().unwrap_or(0.0)
+        );
+        for c in cameras.as_array().into_iter().flatten() {
+            println!(
+                "camera {} {}x{}: {:.3} ms per frame",
+                c["camera"].as_str().unwrap_or(""),
+                c["height"],
+                c["width"],
+                c["ms_per_frame"].as_f64().unwrap_or(0.0)
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Lowers the hand 0.2 m below home, onto the table, and lets it settle for 1.5 s.
+fn press_on_table(env: &mut RobotSim) -> anyhow::Result<()> {
+    env.reset_home();
+    let mut target = env.controller().target().clone();
+    target.ee_pos.z -= 0.2;
+    env.set_target(target);
+    for _ in 0..750 {
+        env.step()?;
+    }
+    Ok(())
+}
+
+fn tactile_array(args: &SensorBenchArgs) -> anyhow::Result<serde_json::Value> {
+    let mut env = RobotSim::load("ur5e_dg5f")?;
+    press_on_table(&mut env)?;
+    let mut array = TaxelArray::dg5f(env.sim())?;
+    let (mut steps, mut computes) = (Vec::new(), Vec::new());
+    for _ in 0..args.repeats {
+        let (mut step_secs, mut compute_secs) = (0.0, 0.0);
+        for _ in 0..args.steps {
+            let t0 = Instant::now();
+            env.step()?;
+            let t1 = Instant::now();
+            array.compute(env.sim());
+            compute_secs += t1.elapsed().as_secs_f64();
+            step_secs += (t1 - t0).as_secs_f64();
+        }
+        steps.push(step_secs / args.steps as f64);
+        computes.push(compute_secs / args.steps as f64);
+    }
+    let (step, compute) = (median(&mut steps), median(&mut computes));
+    let hand_contacts = array.forces().iter().filter(|f| **f != [0.0; 3]).count();
+    Ok(
+        json!({"step_us": step * 1e6, "compute_us": compute * 1e6, "ratio": compute / step, "hand_contacts": env.sim().data().contact().len(), "lit_taxels": hand_contacts}),
+    )
+}
+
+fn digit360(args: &SensorBenchArgs) -> anyhow::Result<serde_json::Value> {
+    let mut env = RobotSim::load("panda_allegro")?;
+    let mut array = Digit360Array::allegro(env.sim(), Digit360Config::default())?;
+    let frames = args.steps.div_ceil(10).max(5);
+    let time = |env: &RobotSim, array: &mut Digit360Array| {
+        let mut samples: Vec<f64> = (0..args.repeats)
+            .map(|_| {
+                let t0 = Instant::now();
+                for _ in 0..frames {
+                    array.render(env.sim());
+                }
+                t0.elapsed().as_secs_f64() / frames as f64 / 4.0
+            })
+            .collect();
+        median(&mut samples)
+    };
+    env.reset_home();
+    let free = time(&env, &mut array);
+    press_on_table(&mut env)?;
+    let gels: Vec<i32> = cgp_env::tactile::DIGIT360_FINGERS
+        .iter()
+        .filter_map(|f| env.sim().geom_id(&format!("digit360_{f}_gel")).ok())
+        .map(|g| g.index() as i32)
+        .collect();
+    let touching = gels
+        .iter()
+        .filter(|&&g| {
+            env.sim()
+                .data()
+                .contact()
+                .iter()
+                .any(|c| c.geom1 == g || c.geom2 == g)
+        })
+        .count();
+    let contact = time(&env, &mut array);
+    Ok(
+        json!({"contact_ms_per_sensor": contact * 1e3, "free_ms_per_sensor": free * 1e3, "sensors_in_contact": touching}),
+    )
+}
+
+fn cameras(args: &SensorBenchArgs) -> anyhow::Result<serde_json::Value> {
+    let mut env = RobotSim::load("ur5e_dg5f")?;
+    env.reset_home();
+    let frames = args.steps.div_ceil(10).max(5);
+    let mut rows = Vec::new();
+    for (label, size) in [
+        ("default", CameraConfig::default()),
+        ("paper_sim", CameraConfig::PAPER_SIM),
+        ("paper_real", CameraConfig::PAPER_REAL),
+    ] {
+        let id = env.sim().camera_id("agentview")?;
+        let mut cam = OffscreenCamera::new(env.sim(), View::Fixed(id), size.width, size.height)?;
+        cam.render(env.sim_mut())?;
+        let mut samples = Vec::new();
+        for _ in 0..args.repeats {
+            let t0 = Instant::now();
+            for _ in 0..frames {
+                cam.render(env.sim_mut())?;
+            }
+            samples.push(t0.elapsed().as_secs_f64() / frames as f64);
+        }
+        rows.push(json!({"camera": label, "height": size.height, "width": size.width, "ms_per_frame": median(&mut samples) * 1e3}));
+    }
+    Ok(json!(rows))
+}
