@@ -208,3 +208,33 @@ fn force_color(force_n: f64) -> rerun::Color {
         (255.0 * (1.0 - a)) as u8,
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cgp_env::RobotSim;
+    use cgp_env::observation::{CameraConfig, Sensors};
+
+    #[test]
+    fn helpers_are_no_ops_on_a_disabled_stream() {
+        let rec = RecordingStream::disabled();
+        let mut env = RobotSim::load("ur5e_dg5f").expect("robot");
+        let mut sensors = Sensors::new(
+            &env,
+            CameraConfig {
+                height: 18,
+                width: 32,
+            },
+        )
+        .expect("sensors");
+        let obs = sensors.observe(&mut env).expect("observation");
+        let array = TaxelArray::dg5f(env.sim()).expect("layout");
+        let layout = env.robot().spec().state_layout();
+        set_time(&rec, 0.1);
+        assert!(log_taxels(&rec, env.sim(), &array).is_ok());
+        assert!(log_taxel_layout(&rec, env.sim(), &array).is_ok());
+        assert!(log_observation(&rec, &obs, &layout).is_ok());
+        assert!(log_digit360(&rec, &[0u8; 4 * 72 * 72 * 3]).is_ok());
+        assert!(log_vector(&rec, "state", &layout, &obs.state).is_ok());
+    }
+}

@@ -180,10 +180,16 @@ fn a_press_makes_a_blob_at_the_contact_and_deeper_is_larger() {
 }
 
 #[test]
-fn frames_are_deterministic() {
-    let (a, _, _) = press(0.003);
-    let (b, _, _) = press(0.003);
-    assert!(a == b);
+fn frames_are_identical_across_runs_and_thread_counts() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        pool.install(|| press(0.003).0)
+    };
+    let (a, b, c) = (run(1), run(2), run(1));
+    assert!(a == b && a == c);
 }
 
 #[test]

@@ -272,3 +272,30 @@ fn outputs_are_identical_across_runs_and_thread_counts() {
     assert!(one == two, "taxel forces differ between 1 and 2 threads");
     assert!(one.iter().flatten().flatten().any(|&v| v != 0.0));
 }
+
+#[test]
+fn the_noise_model_is_off_by_default_and_seeded_when_on() {
+    use cgp_env::tactile::{NoiseConfig, TactileConfig, dg5f_regions};
+    let env = common::load("ur5e_dg5f");
+    assert_eq!(TactileConfig::default().noise, None);
+    let noisy = TactileConfig {
+        noise: Some(NoiseConfig {
+            std_n: 0.01,
+            relative: 0.05,
+            seed: 3,
+        }),
+        ..TactileConfig::default()
+    };
+    let mut a = TaxelArray::new(env.sim(), &dg5f_regions(), noisy.clone()).expect("layout");
+    let mut b = TaxelArray::new(env.sim(), &dg5f_regions(), noisy).expect("layout");
+    let fa = a.compute(env.sim()).to_vec();
+    assert_eq!(fa, b.compute(env.sim()).to_vec(), "same seed, same noise");
+    let sd = (fa.iter().flatten().map(|v| v * v).sum::<f64>() / (3.0 * fa.len() as f64)).sqrt();
+    assert!((sd - 0.01).abs() < 0.001, "noise floor std {sd}");
+    a.reset_noise(4);
+    assert_ne!(
+        fa,
+        a.compute(env.sim()).to_vec(),
+        "another seed, other noise"
+    );
+}
