@@ -3,16 +3,12 @@
 
 mod common;
 
-use cgp_env::mujoco::prelude::{MjSpec, MjtGeomBase, MjtJoint};
-use cgp_env::mujoco::wrappers::SpecItem;
-use cgp_env::robot::{assets_dir, robot_spec};
+use cgp_env::RobotSim;
+use cgp_env::robot::robot_spec;
 use cgp_env::tactile::{DIGIT360_FINGERS, Digit360Array, Digit360Config};
-use cgp_env::{RobotSim, Sim};
 use nalgebra::Vector3;
 
 const PROBE_RADIUS_M: f64 = 0.006;
-const PROBE_MASS_KG: f64 = 0.05;
-const PROBE_KP: f64 = 2000.0;
 /// A pixel belongs to the blob when a channel differs from the background by more than this.
 const BLOB_THRESHOLD: u8 = 6;
 
@@ -30,32 +26,7 @@ fn press_scene() -> (RobotSim, Vector3<f64>, Vector3<f64>) {
     let a = 35f64.to_radians();
     let dir = r * Vector3::new(a.sin(), 0.0, a.cos());
     let start = centre + dir * (0.012 + PROBE_RADIUS_M + 0.01);
-    let mut mjspec = MjSpec::from_xml(assets_dir().join(spec.scene_file)).expect("spec");
-    let probe = mjspec
-        .world_body_mut()
-        .add_body()
-        .with_name("probe")
-        .with_pos([start.x, start.y, start.z]);
-    for (name, axis) in [
-        ("probe_x", [1.0, 0.0, 0.0]),
-        ("probe_y", [0.0, 1.0, 0.0]),
-        ("probe_z", [0.0, 0.0, 1.0]),
-    ] {
-        probe
-            .add_joint()
-            .with_name(name)
-            .with_type(MjtJoint::mjJNT_SLIDE)
-            .with_axis(axis);
-    }
-    probe
-        .add_geom()
-        .with_type(MjtGeomBase::mjGEOM_SPHERE)
-        .with_size([PROBE_RADIUS_M, 0.0, 0.0])
-        .with_mass(PROBE_MASS_KG);
-    let sim = Sim::from_model(mjspec.compile().expect("compiles"), "digit360 press".into())
-        .expect("data");
-    let mut env = RobotSim::new(sim, spec, (spec.default_control)()).expect("robot");
-    env.reset_home();
+    let env = common::scene_with_probe(spec, start, PROBE_RADIUS_M);
     (env, start, -dir)
 }
 
@@ -68,7 +39,7 @@ fn press(depth_m: f64) -> (Vec<u8>, (f64, f64), Digit360Array) {
     let steps = (0.8 / dt) as usize;
     for k in 1..=steps {
         let travel = (0.01 + depth_m) * (k as f64 / (steps / 2) as f64).min(1.0);
-        drive_probe(&mut env, start, start + into * travel);
+        common::drive_probe(&mut env, start, start + into * travel);
     }
     let frame = array.render(env.sim()).to_vec();
     let gel = env
@@ -87,23 +58,6 @@ fn press(depth_m: f64) -> (Vec<u8>, (f64, f64), Digit360Array) {
     let projected = array.project(env.sim(), 0, &contact).expect("in view");
     let n = array.config().width * array.config().height * 3;
     (frame[..n].to_vec(), projected, array)
-}
-
-fn drive_probe(env: &mut RobotSim, start: Vector3<f64>, pos: Vector3<f64>) {
-    let sim = env.sim_mut();
-    let joint = sim.joint_id("probe_x").expect("probe");
-    let (qadr, dadr) = (
-        sim.model().jnt_qposadr()[joint.index()] as usize,
-        sim.model().jnt_dofadr()[joint.index()] as usize,
-    );
-    let kd = 2.0 * (PROBE_KP * PROBE_MASS_KG).sqrt();
-    let data = sim.data_mut();
-    for k in 0..3 {
-        let (q, v) = (data.qpos()[qadr + k], data.qvel()[dadr + k]);
-        let gravity = if k == 2 { 9.81 * PROBE_MASS_KG } else { 0.0 };
-        data.qfrc_applied_mut()[dadr + k] = PROBE_KP * (pos[k] - start[k] - q) - kd * v + gravity;
-    }
-    env.step().expect("stable");
 }
 
 /// Blob pixels (differing from the background) and their centroid, in pixel coordinates.

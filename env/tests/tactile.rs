@@ -3,19 +3,12 @@
 
 mod common;
 
-use cgp_env::mujoco::prelude::{MjSpec, MjtGeomBase, MjtJoint};
-use cgp_env::mujoco::wrappers::SpecItem;
-use cgp_env::robot::{assets_dir, robot_spec};
+use cgp_env::RobotSim;
+use cgp_env::robot::robot_spec;
 use cgp_env::tactile::{DG5F_TAXELS, TaxelArray, geom_contact_force};
-use cgp_env::{RobotSim, Sim};
 use nalgebra::Vector3;
 
 const PROBE_RADIUS_M: f64 = 0.008;
-
-/// Mass of the probe sphere, kg.
-const PROBE_MASS_KG: f64 = 0.05;
-/// Stiffness of the PD that drives the probe along its path, N/m.
-const PROBE_KP: f64 = 2000.0;
 
 /// The DG-5F scene with a sphere probe 1 cm off the middle of the index proximal phalanx.
 /// The probe is a dynamic body on three slide joints (so MuJoCo sees its velocity and
@@ -56,52 +49,9 @@ fn press_scene() -> (
         .expect("taxels");
     let [p, n, t1, _] = frames[mid];
     let start = p + n * (PROBE_RADIUS_M + 0.01);
-    let mut mjspec = MjSpec::from_xml(assets_dir().join(spec.scene_file)).expect("spec");
-    let probe = mjspec
-        .world_body_mut()
-        .add_body()
-        .with_name("probe")
-        .with_pos([start.x, start.y, start.z]);
-    for axis in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
-        let name =
-            ["probe_x", "probe_y", "probe_z"][axis.iter().position(|&a| a == 1.0).unwrap_or(0)];
-        probe
-            .add_joint()
-            .with_name(name)
-            .with_type(MjtJoint::mjJNT_SLIDE)
-            .with_axis(axis);
-    }
-    probe
-        .add_geom()
-        .with_type(MjtGeomBase::mjGEOM_SPHERE)
-        .with_size([PROBE_RADIUS_M, 0.0, 0.0])
-        .with_mass(PROBE_MASS_KG);
-    let sim =
-        Sim::from_model(mjspec.compile().expect("compiles"), "press scene".into()).expect("data");
-    let mut env = RobotSim::new(sim, spec, (spec.default_control)()).expect("robot");
-    env.reset_home();
+    let env = common::scene_with_probe(spec, start, PROBE_RADIUS_M);
     let array = TaxelArray::dg5f(env.sim()).expect("layout");
     (env, array, start, n, t1)
-}
-
-/// Drives the probe towards `pos` (world) with a critically damped PD plus gravity
-/// compensation, and steps once.
-fn step_probe(env: &mut RobotSim, start: Vector3<f64>, pos: Vector3<f64>) {
-    let sim = env.sim_mut();
-    let joint = sim.joint_id("probe_x").expect("probe joints");
-    let (qadr, dadr) = (
-        sim.model().jnt_qposadr()[joint.index()] as usize,
-        sim.model().jnt_dofadr()[joint.index()] as usize,
-    );
-    let kd = 2.0 * (PROBE_KP * PROBE_MASS_KG).sqrt();
-    let gravity = [0.0, 0.0, 9.81 * PROBE_MASS_KG];
-    let data = sim.data_mut();
-    for k in 0..3 {
-        let (q, v) = (data.qpos()[qadr + k], data.qvel()[dadr + k]);
-        data.qfrc_applied_mut()[dadr + k] =
-            PROBE_KP * (pos[k] - start[k] - q) - kd * v + gravity[k];
-    }
-    env.step().expect("stable");
 }
 
 /// Press 2 mm deep over 0.5 s, hold 0.3 s, slide 8 mm along the finger over 0.3 s
@@ -126,7 +76,7 @@ fn press_and_slide(
                 1 => pos,
                 _ => start - n * travel + t1 * (slide * 0.008 * a),
             };
-            step_probe(&mut env, start, pos);
+            common::drive_probe(&mut env, start, pos);
             array.compute(env.sim());
             check(&env, &array, phase, a);
             frames.push(array.forces().to_vec());
