@@ -5,5 +5,6 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 scripts/setup.sh
 cargo build --release --locked
-target/release/cgp doctor
-target/release/cgp demo --png out/demo.png
+bin="${CARGO_TARGET_DIR:-target}/release/cgp"
+"$bin" doctor
+"$bin" demo --png out/demo.png
