@@ -92,7 +92,14 @@ impl OffscreenCamera {
                 offheight,
             });
         }
+        let ncam = usize::try_from(sim.model().ffi().ncam).unwrap_or(0);
         let camera = match view {
+            View::Fixed(id) if id.index() >= ncam => {
+                return Err(RenderError::Failed(format!(
+                    "camera id {} out of range: the model has {ncam} cameras",
+                    id.index()
+                )));
+            }
             View::Fixed(id) => MjvCamera::new_fixed(id.index()),
             View::Free => MjvCamera::new_free(sim.model()),
         };

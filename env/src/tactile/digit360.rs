@@ -181,8 +181,9 @@ impl Digit360Array {
     }
 
     /// Where a world point projects in sensor `s`'s image, in pixels (x right, y down).
+    /// `None` when the point is outside the field of view or `s` is not a sensor index.
     pub fn project(&self, sim: &Sim, s: usize, point_world: &Vector3<f64>) -> Option<(f64, f64)> {
-        let (origin, rotation) = site_pose(sim, self.sensors[s].lens);
+        let (origin, rotation) = site_pose(sim, self.sensors.get(s)?.lens);
         let d = (rotation.inverse() * (point_world - origin)).try_normalize(1e-12)?;
         let theta = d.z.clamp(-1.0, 1.0).acos();
         let theta_max = self.config.fov_deg.to_radians() / 2.0;
