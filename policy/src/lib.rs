@@ -4,3 +4,4 @@
 //! It depends on cgp-env (for spaces and observations), never on cgp-tasks.
 
 pub mod backend;
+pub mod diffusion;
