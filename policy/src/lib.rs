@@ -5,3 +5,4 @@
 
 pub mod backend;
 pub mod diffusion;
+pub mod unet;
