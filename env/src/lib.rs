@@ -4,8 +4,10 @@
 //! resolved once at construction ([`ids`]), divergence detection, and headless
 //! offscreen rendering ([`render`]), the robots ([`robot`]) with their compliance
 //! controller ([`control`]) driven through [`RobotSim`], the state/target layouts
-//! ([`spaces`]) and their rotation conventions ([`rotation`]), and kinematics helpers
-//! ([`kinematics`]). It never depends on burn.
+//! ([`spaces`]) and their rotation conventions ([`rotation`]), kinematics helpers
+//! ([`kinematics`]), tactile sensing — the DG-5F taxel array and simulated Digit360s
+//! ([`tactile`]) — and observations with their history ([`observation`]). It never
+//! depends on burn.
 
 pub mod control;
 pub mod error;
