@@ -5,4 +5,5 @@
 
 pub mod backend;
 pub mod diffusion;
+pub mod normalizer;
 pub mod unet;
