@@ -49,8 +49,9 @@ pub fn run(args: &SensorBenchArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!(
-            "tactile array (DG-5F on the table, {} hand contacts): compute {:.2} us, control step {:.2} us, ratio {:.3}",
-            tactile["hand_contacts"],
+            "tactile array (DG-5F on the table, {} contacts, {} lit taxels): compute {:.2} us, control step {:.2} us, ratio {:.3}",
+            tactile["contacts"],
+            tactile["lit_taxels"],
             tactile["compute_us"].as_f64().unwrap_or(0.0),
             tactile["step_us"].as_f64().unwrap_or(0.0),
             tactile["ratio"].as_f64().unwrap_or(0.0)
@@ -105,9 +106,9 @@ fn tactile_array(args: &SensorBenchArgs) -> anyhow::Result<serde_json::Value> {
         computes.push(compute_secs / args.steps as f64);
     }
     let (step, compute) = (median(&mut steps), median(&mut computes));
-    let hand_contacts = array.forces().iter().filter(|f| **f != [0.0; 3]).count();
+    let lit_taxels = array.forces().iter().filter(|f| **f != [0.0; 3]).count();
     Ok(
-        json!({"step_us": step * 1e6, "compute_us": compute * 1e6, "ratio": compute / step, "hand_contacts": env.sim().data().contact().len(), "lit_taxels": hand_contacts}),
+        json!({"step_us": step * 1e6, "compute_us": compute * 1e6, "ratio": compute / step, "contacts": env.sim().data().contact().len(), "lit_taxels": lit_taxels}),
     )
 }
 

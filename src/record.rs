@@ -112,13 +112,12 @@ fn press(args: &PressArgs) -> anyhow::Result<ExitCode> {
                 }
                 TactileSensor::Digit360(array) => {
                     let background = array.background();
-                    let rendered = array.depth().len() * 3;
                     let image = match &obs.tactile {
                         cgp_env::observation::Tactile::Images(images) => images.as_slice(),
                         cgp_env::observation::Tactile::Array(_) => &[],
                     };
                     image
-                        .chunks_exact(rendered.max(1))
+                        .chunks_exact(background.len().max(1))
                         .filter(|frame| *frame != background)
                         .count()
                 }
