@@ -85,6 +85,20 @@ pub enum SimError {
         /// The rejected value.
         timestep_secs: f64,
     },
+    /// A body that must be static (welded to the world, not mocap) is not.
+    #[error("body {name:?} is not a static body (it has joints, is mocap, or hangs off a moving body)")]
+    NotStatic {
+        /// The body's name.
+        name: String,
+    },
+    /// A position or other value is not finite.
+    #[error("{name} must be finite, got {value:?}")]
+    NotFinite {
+        /// What the value is.
+        name: String,
+        /// The value.
+        value: Vec<f64>,
+    },
     /// MuJoCo could not allocate the simulation data.
     #[error("MuJoCo failed to allocate mjData")]
     AllocationFailed,

@@ -159,6 +159,13 @@ impl Sensors {
         })
     }
 
+    /// Reseeds the sensors' noise (the taxel array's), e.g. per episode.
+    pub fn reset_noise(&mut self, seed: u64) {
+        if let TactileSensor::Array(array) = &mut self.tactile {
+            array.reset_noise(seed);
+        }
+    }
+
     /// Reads o_t from the current state.
     ///
     /// # Errors

@@ -92,6 +92,47 @@ impl RobotSim {
             .reset_to(Target::hold(&self.robot, &self.sim));
     }
 
+    /// Puts the arm and hand joints at `arm_q` / `hand_q` with zero velocity (other bodies
+    /// untouched), recomputes the derived quantities and holds the new configuration.
+    /// For randomised initial robot states.
+    ///
+    /// # Errors
+    /// [`SimError::LengthMismatch`] naming a wrong-length vector, [`SimError::NotFinite`]
+    /// for a non-finite entry; nothing is changed then.
+    pub fn set_joint_positions(&mut self, arm_q: &[f64], hand_q: &[f64]) -> Result<(), SimError> {
+        let groups = [("arm_q", &self.robot.arm, arm_q), ("hand_q", &self.robot.hand, hand_q)];
+        for (name, group, q) in groups {
+            if q.len() != group.len() {
+                return Err(SimError::LengthMismatch {
+                    name,
+                    expected: group.len(),
+                    got: q.len(),
+                });
+            }
+            if q.iter().any(|v| !v.is_finite()) {
+                return Err(SimError::NotFinite { name: name.to_owned(), value: q.to_vec() });
+            }
+        }
+        let data = self.sim.data_mut();
+        for (group, q) in [(&self.robot.arm, arm_q), (&self.robot.hand, hand_q)] {
+            for (&adr, &v) in group.qpos_adr.iter().zip(q) {
+                data.qpos_mut()[adr] = v;
+            }
+            for &dof in &group.dof_adr {
+                data.qvel_mut()[dof] = 0.0;
+            }
+        }
+        self.sim.forward();
+        self.hold();
+        Ok(())
+    }
+
+    /// Makes the current configuration the controller's target (and setpoint).
+    pub fn hold(&mut self) {
+        self.controller
+            .reset_to(Target::hold(&self.robot, &self.sim));
+    }
+
     /// The simulation.
     pub fn sim(&self) -> &Sim {
         &self.sim

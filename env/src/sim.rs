@@ -217,6 +217,35 @@ impl Sim {
         Ok(())
     }
 
+    /// Moves a static body (welded to the world: no joints and not mocap, nor any of its
+    /// ancestors) to `pos_m` in its parent's frame (`body_pos`) and recomputes the derived
+    /// quantities. For per-episode scene randomisation such as the table height; the change
+    /// lives in the model, so it survives [`Sim::reset`].
+    ///
+    /// # Errors
+    /// [`SimError::NotStatic`] naming a body that moves, [`SimError::NotFinite`] for a
+    /// non-finite position.
+    pub fn set_static_body_pos(&mut self, body: BodyId, pos_m: [f64; 3]) -> Result<(), SimError> {
+        let name = self.name_of::<BodyId>(body.index()).unwrap_or("?").to_owned();
+        if pos_m.iter().any(|v| !v.is_finite()) {
+            return Err(SimError::NotFinite {
+                name: format!("position of body {name:?}"),
+                value: pos_m.to_vec(),
+            });
+        }
+        let model = self.model();
+        let static_body = body.index() != 0
+            && model.body_weldid()[body.index()] == 0
+            && model.body_mocapid()[body.index()] < 0;
+        if !static_body {
+            return Err(SimError::NotStatic { name });
+        }
+        // SAFETY: body_pos is a plain per-body parameter; no size or index changes.
+        unsafe { self.data.model_mut().body_pos_mut()[body.index()] = pos_m };
+        self.data.forward();
+        Ok(())
+    }
+
     /// Runs `n` physics steps, stopping at the first divergence.
     ///
     /// # Errors

@@ -1,8 +1,23 @@
-//! cgp-tasks: the manipulation tasks of cgp (the Task trait, the task registry, the
-//! five tasks with their randomisation, success checks and scripted demonstrators).
+//! cgp-tasks: the manipulation tasks of cgp — the [`Task`] hook trait, the task
+//! registry ([`TASKS`]), [`TaskEnv`] which steps a task at the policy rate (5 Hz) with the
+//! compliance controller underneath, scripted [`Demonstrator`]s and demonstration
+//! rollouts ([`rollout_demo`]).
 //!
 //! It depends on cgp-env only; policies never see this crate, so N tasks and M methods
-//! cost N + M code. The tasks themselves land with the tasks issues; for now the crate
-//! re-exports the env layer that they build on.
+//! cost N + M code. Every episode is seeded from (seed, episode index) ([`seeding`]).
 
-pub use cgp_env as env;
+pub mod demonstrator;
+pub mod env;
+pub mod objects;
+pub mod registry;
+pub mod robot_init;
+pub mod rollout;
+pub mod seeding;
+pub mod task;
+
+pub use demonstrator::{Demonstrator, WaypointScript};
+pub use env::{Status, TaskEnv, TaskEnvOptions};
+pub use registry::{TASKS, task_names, task_spec};
+pub use rollout::{EpisodeRecord, Outcome, TactileColumn, rollout_demo};
+pub use seeding::{TaskRng, episode_seed};
+pub use task::{Failure, Task, TaskError, TaskSpec};

@@ -1,0 +1,28 @@
+//! The task registry: every task in one table ([`TASKS`]), looked up by name.
+
+use crate::task::{TaskError, TaskSpec};
+
+/// Every registered task, in `cgp tasks` order.
+pub static TASKS: &[&TaskSpec] = &[
+    // tasks are listed here as they land: box-flip, egg, dish-wipe (UR5e + DG-5F).
+];
+
+/// The task called `name`.
+///
+/// # Errors
+/// [`TaskError::UnknownTask`] listing the available names.
+pub fn task_spec(name: &str) -> Result<&'static TaskSpec, TaskError> {
+    TASKS
+        .iter()
+        .copied()
+        .find(|t| t.name == name)
+        .ok_or_else(|| TaskError::UnknownTask {
+            name: name.to_owned(),
+            available: task_names().join(", "),
+        })
+}
+
+/// The registered task names, in table order.
+pub fn task_names() -> Vec<&'static str> {
+    TASKS.iter().map(|t| t.name).collect()
+}

@@ -1,0 +1,129 @@
+//! Demonstration rollouts: run a task's scripted demonstrator for one episode and record
+//! the (x_t, u_t, images_t, a_t, t) columns that become a dataset episode.
+
+use cgp_env::observation::Tactile;
+use serde::Serialize;
+
+use crate::env::{Status, TaskEnv};
+use crate::task::{Failure, TaskError};
+
+/// How an episode ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Outcome {
+    /// Whether the success rule held.
+    pub success: bool,
+    /// Why not, otherwise.
+    pub failure: Option<Failure>,
+    /// Policy steps taken.
+    pub steps: usize,
+    /// Simulated duration, s.
+    pub duration_secs: f64,
+    /// The task's measurements.
+    pub metrics: serde_json::Value,
+}
+
+/// One tactile column: every step's u_t, concatenated.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TactileColumn {
+    /// Taxel forces, f32, `steps × 748 × 3`.
+    Array(Vec<f32>),
+    /// Digit360 images, u8, `steps × 4 × H × W × 3`.
+    Images(Vec<u8>),
+}
+
+/// One recorded episode, column by column (row t is policy step t: the observation
+/// before the step and the target applied at it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeRecord {
+    /// The seed the episode was run from.
+    pub episode_seed: u64,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Steps recorded.
+    pub steps: usize,
+    /// x_t, f32, `steps × state_dim`.
+    pub state: Vec<f32>,
+    /// a_t as applied (hand clamped to range), f32, `steps × action_dim`.
+    pub target: Vec<f32>,
+    /// Simulation time of each observation, s.
+    pub time_secs: Vec<f64>,
+    /// u_t; `None` for a rollout without sensors.
+    pub tactile: Option<TactileColumn>,
+    /// Per camera (agent view, wrist view), `steps × H × W × 3` u8; empty without sensors.
+    pub images: Vec<Vec<u8>>,
+}
+
+/// Runs the demonstrator of `env`'s task for one episode seeded by `episode_seed`.
+/// With sensors, every step's observation is recorded; without, only x_t, a_t and t.
+/// A diverging simulation ends the episode as a failure of kind `diverged`.
+///
+/// # Errors
+/// [`TaskError`] when the episode cannot be reset or a sensor fails.
+pub fn rollout_demo(env: &mut TaskEnv, episode_seed: u64, sensors: bool) -> Result<EpisodeRecord, TaskError> {
+    env.reset(episode_seed)?;
+    let mut demo = env.demonstrator(episode_seed);
+    let mut rec = EpisodeRecord {
+        episode_seed,
+        outcome: Outcome {
+            success: false,
+            failure: None,
+            steps: 0,
+            duration_secs: 0.0,
+            metrics: serde_json::Value::Null,
+        },
+        steps: 0,
+        state: Vec::new(),
+        target: Vec::new(),
+        time_secs: Vec::new(),
+        tactile: None,
+        images: Vec::new(),
+    };
+    while *env.status() == Status::Running {
+        record_observation(env, &mut rec, sensors)?;
+        let target = demo.act(env.env(), env.policy_steps());
+        let applied = match env.step(target) {
+            Ok(applied) => applied,
+            Err(TaskError::Sim(_)) => env.env().controller().target().clone(),
+            Err(e) => return Err(e),
+        };
+        rec.target.extend(applied.to_action().iter().map(|&v| v as f32));
+        rec.steps += 1;
+    }
+    let (success, failure) = match env.status() {
+        Status::Success => (true, None),
+        Status::Failed(f) => (false, Some(f.clone())),
+        Status::Running => (false, None),
+    };
+    rec.outcome = Outcome {
+        success,
+        failure,
+        steps: rec.steps,
+        duration_secs: env.elapsed_secs(),
+        metrics: env.task().metrics(env.env()),
+    };
+    Ok(rec)
+}
+
+fn record_observation(env: &mut TaskEnv, rec: &mut EpisodeRecord, sensors: bool) -> Result<(), TaskError> {
+    if !sensors {
+        rec.state.extend(env.env().state().iter().map(|&v| v as f32));
+        rec.time_secs.push(env.env().sim().time_secs());
+        return Ok(());
+    }
+    let obs = env.observe()?;
+    rec.state.extend(obs.state.iter().map(|&v| v as f32));
+    rec.time_secs.push(obs.time_secs);
+    match (obs.tactile, &mut rec.tactile) {
+        (Tactile::Array(v), Some(TactileColumn::Array(col))) => col.extend(v),
+        (Tactile::Images(v), Some(TactileColumn::Images(col))) => col.extend(v),
+        (Tactile::Array(v), slot) => *slot = Some(TactileColumn::Array(v)),
+        (Tactile::Images(v), slot) => *slot = Some(TactileColumn::Images(v)),
+    }
+    let per_camera = obs.camera.height * obs.camera.width * 3;
+    let cameras = obs.images.len() / per_camera.max(1);
+    rec.images.resize_with(cameras, Vec::new);
+    for (c, column) in rec.images.iter_mut().enumerate() {
+        column.extend_from_slice(&obs.images[c * per_camera..(c + 1) * per_camera]);
+    }
+    Ok(())
+}
