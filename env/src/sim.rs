@@ -246,6 +246,24 @@ impl Sim {
         Ok(())
     }
 
+    /// Sets a geom's colour (`geom_rgba`, in the model, so it survives [`Sim::reset`]),
+    /// e.g. to show cleared dirt in the camera images.
+    ///
+    /// # Errors
+    /// [`SimError::NotFinite`] for a non-finite colour.
+    pub fn set_geom_rgba(&mut self, geom: GeomId, rgba: [f32; 4]) -> Result<(), SimError> {
+        if rgba.iter().any(|v| !v.is_finite()) {
+            let name = self.name_of::<GeomId>(geom.index()).unwrap_or("?").to_owned();
+            return Err(SimError::NotFinite {
+                name: format!("rgba of geom {name:?}"),
+                value: rgba.iter().map(|&v| f64::from(v)).collect(),
+            });
+        }
+        // SAFETY: geom_rgba is a plain per-geom visual parameter; no size or index changes.
+        unsafe { self.data.model_mut().geom_rgba_mut()[geom.index()] = rgba };
+        Ok(())
+    }
+
     /// Runs `n` physics steps, stopping at the first divergence.
     ///
     /// # Errors
