@@ -1,0 +1,65 @@
+//! cgp demo datasets: diffusion_policy's `ReplayBuffer` layout as a Zarr v3 group.
+//!
+//! # Layout
+//! ```text
+//! PATH/zarr.json              root group; attributes = caller's JSON object
+//!                             + "format", "format_version", "schema"
+//! PATH/data/<key>             per-step arrays, axis 0 = step, concatenated over episodes
+//! PATH/meta/episode_ends      int64 [E], cumulative steps: episode k is rows ends[k-1]..ends[k]
+//! PATH/meta/<key>             optional per-episode arrays declared in the schema
+//! ```
+//! Arrays are chunked along axis 0 only (`chunk_steps` rows, full extent on the other axes)
+//! and compressed with the `gzip` codec, which Python `zarr` 3 reads out of the box.
+//!
+//! # Atomic append
+//! [`DatasetWriter::append_episode`] writes every `data/` array's new rows, then the other
+//! `meta/` arrays, and `meta/episode_ends` last: its metadata is the commit point. Every file
+//! is replaced by write-to-temp + `rename` ([`store::AtomicFsStore`]). On
+//! [`DatasetWriter::resume`], arrays longer than the committed length (an interrupted append)
+//! are truncated back, so the next append neither loses nor duplicates an episode.
+//!
+//! # Reading
+//! [`Dataset::open`] validates the whole layout (all arrays present with the recorded dtype
+//! and shape, lengths agree with `episode_ends`, every chunk in the extent has a file) and
+//! every read decodes chunk by chunk, so a corrupt dataset is an error naming the array and
+//! chunk, never zeros.
+
+mod episode;
+mod error;
+mod layout;
+mod reader;
+mod schema;
+pub mod store;
+mod writer;
+mod zarr_io;
+
+pub use episode::{ArrayData, Episode};
+pub use error::{Error, Result};
+pub use reader::{ArrayInfo, Dataset};
+pub use schema::{ArraySpec, DType, DatasetSchema};
+pub use writer::DatasetWriter;
+
+/// Value of the root attribute `format`.
+pub const FORMAT: &str = "cgp-replay-buffer";
+/// Value of the root attribute `format_version`; bumped on an incompatible layout change.
+pub const FORMAT_VERSION: u64 = 1;
+
+/// `meta/episode_ends`: cumulative step counts (always present, written by the crate).
+pub const EPISODE_ENDS: &str = "episode_ends";
+
+/// Standard `data/` key: robot state, f32 `[N, 27]`.
+pub const STATE: &str = "state";
+/// Standard `data/` key: controller target (the action), f32 `[N, 29]`.
+pub const TARGET: &str = "target";
+/// Standard `data/` key: tactile, f32 `[N, 748, 3]` or u8 `[N, 4, 72, 72, 3]`.
+pub const TACTILE: &str = "tactile";
+/// Standard `data/` key: third-person camera, u8 `[N, H, W, 3]`.
+pub const AGENTVIEW_IMAGE: &str = "agentview_image";
+/// Standard `data/` key: wrist camera, u8 `[N, H, W, 3]`.
+pub const WRISTVIEW_IMAGE: &str = "wristview_image";
+/// Standard `data/` key: simulation time in seconds, f64 `[N]`.
+pub const TIME: &str = "time";
+/// Standard `meta/` key: the episode's seed, u64 `[E]`.
+pub const EPISODE_SEED: &str = "episode_seed";
+/// Standard `meta/` key: the attempt index of the episode, i64 `[E]`.
+pub const ATTEMPT_INDEX: &str = "attempt_index";
