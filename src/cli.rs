@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use crate::{bench, demo, doctor, record, robots, sensors};
+use crate::{bench, collect, demo, doctor, record, replay, robots, sensors, tasks_cmd};
 
 /// cgp: Contact-Grounded Policy in MuJoCo, headless.
 #[derive(Debug, Parser)]
@@ -26,6 +26,12 @@ pub enum Command {
     Robots(robots::RobotsArgs),
     /// Describe a robot's tactile sensors (taxel layout or Digit360s).
     Sensors(sensors::SensorsArgs),
+    /// List the registered tasks (robot, time limit, demo count, success rule).
+    Tasks(tasks_cmd::TasksArgs),
+    /// Collect scripted demonstrations into a Zarr dataset, in parallel and deterministically.
+    Collect(collect::CollectArgs),
+    /// Write a rerun recording of a stored demo episode.
+    Replay(replay::ReplayArgs),
     /// Write a rerun recording of a scripted scenario.
     Record(record::RecordArgs),
     /// Run a benchmark and print the measured figures.
@@ -40,6 +46,9 @@ pub fn main() -> ExitCode {
         Command::Demo(args) => demo::run(&args),
         Command::Robots(args) => robots::run(&args),
         Command::Sensors(args) => sensors::run(&args),
+        Command::Tasks(args) => tasks_cmd::run(&args),
+        Command::Collect(args) => collect::run(&args),
+        Command::Replay(args) => replay::run(&args),
         Command::Record(args) => record::run(&args),
         Command::Bench(args) => bench::run(&args),
     };

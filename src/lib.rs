@@ -4,9 +4,13 @@
 pub mod bench;
 pub mod bench_sensors;
 pub mod cli;
+pub mod collect;
+pub mod dataset_io;
 pub mod demo;
 pub mod doctor;
 pub mod record;
+pub mod replay;
 pub mod robots;
 pub mod sensors;
+pub mod tasks_cmd;
 pub mod viz;

@@ -11,6 +11,7 @@ use cgp_env::Sim;
 use cgp_env::observation::{CAMERAS, CameraConfig, Observation, Tactile};
 use cgp_env::spaces::Layout;
 use cgp_env::tactile::{DIGIT360_FINGERS, TaxelArray};
+use nalgebra::Vector3;
 use rerun::RecordingStream;
 
 /// Force at which the taxel colour map saturates, N.
@@ -37,27 +38,34 @@ pub fn log_taxels(
         return Ok(());
     }
     let frames = array.layout().world_frames(sim);
-    let points: Vec<[f32; 3]> = frames.iter().map(|f| f[0].cast::<f32>().into()).collect();
-    let colors: Vec<rerun::Color> = array
-        .world_forces()
-        .iter()
-        .map(|f| force_color(f.norm()))
-        .collect();
+    let points: Vec<Vector3<f64>> = frames.iter().map(|f| f[0]).collect();
+    log_taxel_forces(rec, &points, array.world_forces())
+}
+
+/// Logs taxels at `points_world` (m) with forces `forces_world` (N): points coloured by
+/// force magnitude and an arrow per loaded taxel.
+///
+/// # Errors
+/// When the recording stream fails.
+pub fn log_taxel_forces(
+    rec: &RecordingStream,
+    points_world: &[Vector3<f64>],
+    forces_world: &[Vector3<f64>],
+) -> rerun::RecordingStreamResult<()> {
+    let points: Vec<[f32; 3]> = points_world.iter().map(|p| p.cast::<f32>().into()).collect();
+    let colors: Vec<rerun::Color> = forces_world.iter().map(|f| force_color(f.norm())).collect();
     rec.log(
         "world/hand/taxels",
         &rerun::Points3D::new(points)
             .with_colors(colors)
             .with_radii([0.0012_f32]),
     )?;
-    let (origins, vectors): (Vec<[f32; 3]>, Vec<[f32; 3]>) = frames
+    let (origins, vectors): (Vec<[f32; 3]>, Vec<[f32; 3]>) = points_world
         .iter()
-        .zip(array.world_forces())
+        .zip(forces_world)
         .filter(|(_, f)| f.norm() > 0.0)
-        .map(|(fr, f)| -> ([f32; 3], [f32; 3]) {
-            (
-                fr[0].cast::<f32>().into(),
-                (f * ARROW_M_PER_N).cast::<f32>().into(),
-            )
+        .map(|(p, f)| -> ([f32; 3], [f32; 3]) {
+            (p.cast::<f32>().into(), (f * ARROW_M_PER_N).cast::<f32>().into())
         })
         .unzip();
     rec.log(

@@ -127,6 +127,21 @@ impl DatasetWriter {
         self.ends.len()
     }
 
+    /// Sets the root attribute `key` to `value` (e.g. collection statistics at the end of
+    /// a run). The root metadata file is replaced atomically; the data are untouched.
+    ///
+    /// # Errors
+    /// [`Error::InvalidAttrs`] for a reserved key, or a store error.
+    pub fn update_attrs(&mut self, key: &str, value: serde_json::Value) -> Result<()> {
+        if layout::RESERVED_ATTRS.contains(&key) {
+            return Err(Error::InvalidAttrs(format!("'{key}' is reserved for the crate")));
+        }
+        let store = layout::open_store(&self.path)?;
+        let (mut attrs, _) = layout::read_root(&self.path, &store)?;
+        attrs.insert(key.to_owned(), value);
+        layout::store_root(&store, attrs)
+    }
+
     /// Number of committed steps (`episode_ends.last()`, 0 when empty).
     #[must_use]
     pub fn num_steps(&self) -> usize {

@@ -148,6 +148,11 @@ pub trait Task: Send {
         "the success rule did not hold".to_owned()
     }
 
+    /// The task's settings, as saved in dataset attributes.
+    fn config(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+
     /// Task-specific measurements for reports, e.g. peak egg force, dirt cleared.
     fn metrics(&self, _env: &RobotSim) -> serde_json::Value {
         serde_json::Value::Null

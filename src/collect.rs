@@ -1,0 +1,283 @@
+//! `cgp collect`: scripted-demonstrator collection into a Zarr dataset, in parallel.
+//!
+//! **Determinism.** Attempt `i` runs from `episode_seed(seed, i)` on whichever worker
+//! takes it, and attempts are committed strictly in attempt order: the dataset holds the
+//! first N successful attempts, so it is byte-for-byte the same for any `--workers`.
+//! Each worker owns its own simulation and renderer (offscreen GL contexts are
+//! per-thread), so workers are plain threads pulling attempt indices from a counter.
+//!
+//! **Resume.** Episodes are appended atomically (see cgp-data). `--resume` reopens the
+//! dataset, checks it was collected with the same task, seed and camera size, and
+//! continues after the last committed attempt.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use cgp_env::observation::CameraConfig;
+use cgp_tasks::{EpisodeRecord, TaskEnv, TaskEnvOptions, episode_seed, rollout_demo, task_spec};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::dataset_io::{self, CollectMeta};
+
+/// Arguments of `cgp collect`.
+#[derive(Debug, Clone, Args)]
+pub struct CollectArgs {
+    /// The task (see `cgp tasks`).
+    #[arg(long)]
+    pub task: String,
+    /// Successful demos to collect (default: the paper's count for the task).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Output dataset folder (Zarr v3); refused if it exists, unless --resume.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Worker threads (default: the number of cores).
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Base seed; attempt i runs from (seed, i).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Continue an interrupted collection in --out.
+    #[arg(long)]
+    pub resume: bool,
+    /// Give up after this many attempts (default: 5 × episodes + 10).
+    #[arg(long)]
+    pub max_attempts: Option<u64>,
+    /// Camera image height, px.
+    #[arg(long, default_value_t = CameraConfig::default().height)]
+    pub camera_height: usize,
+    /// Camera image width, px.
+    #[arg(long, default_value_t = CameraConfig::default().width)]
+    pub camera_width: usize,
+    /// No progress bar (one line per committed episode instead).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The result of one attempt, sent from a worker.
+type AttemptResult = (u64, anyhow::Result<EpisodeRecord>);
+
+/// Runs the collection.
+///
+/// # Errors
+/// Bad arguments, an unknown task, an existing/unwritable output, a dataset from another
+/// collection on `--resume`, or a failing simulation set-up.
+pub fn run(args: &CollectArgs) -> anyhow::Result<ExitCode> {
+    let spec = task_spec(&args.task)?;
+    let episodes = args.episodes.unwrap_or(spec.demo_episodes);
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let workers = args
+        .workers
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+    if workers == 0 {
+        bail!("--workers must be at least 1");
+    }
+    let max_attempts = args.max_attempts.unwrap_or(5 * episodes as u64 + 10);
+    let camera = CameraConfig {
+        height: args.camera_height,
+        width: args.camera_width,
+    };
+    // Fail fast on a bad task/camera set-up, before touching the output path.
+    let probe = TaskEnv::new(spec.name, &TaskEnvOptions { camera: Some(camera), control: None })?;
+    let meta = CollectMeta::new(&probe, args.seed, camera);
+    drop(probe);
+    let mut sink = if args.resume {
+        dataset_io::Sink::resume(&args.out, &meta)?
+    } else {
+        dataset_io::Sink::create(&args.out, &meta)?
+    };
+    let start_attempt = sink.next_attempt();
+    if sink.num_episodes() >= episodes {
+        println!(
+            "{}: already holds {} episodes (asked for {episodes}); nothing to do",
+            args.out.display(),
+            sink.num_episodes()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let bar = progress_bar(args, episodes, sink.num_episodes());
+    let started = Instant::now();
+    let report = drive(args, &meta, &mut sink, episodes, workers, start_attempt, max_attempts, &bar)?;
+    bar.finish_and_clear();
+    sink.finish(&report)?;
+    let secs = started.elapsed().as_secs_f64();
+    println!(
+        "{}: {} successful demos of {} ({} attempts, demonstrator success rate {:.1} %) in {:.1} s with {workers} workers",
+        args.out.display(),
+        sink.num_episodes(),
+        spec.name,
+        report.attempts,
+        100.0 * report.success_rate(),
+        secs
+    );
+    for (kind, count) in &report.failure_kinds {
+        println!("  failed attempts ({kind}): {count}");
+    }
+    if sink.num_episodes() < episodes {
+        bail!(
+            "stopped after {max_attempts} attempts with {} of {episodes} demos; raise --max-attempts",
+            sink.num_episodes()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn progress_bar(args: &CollectArgs, episodes: usize, done: usize) -> ProgressBar {
+    if args.quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(episodes as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} demos  {msg}  {elapsed_precise} ETA {eta_precise}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(args.task.clone());
+    bar.set_position(done as u64);
+    bar
+}
+
+/// Attempt statistics of a collection (over the attempts up to the last commit).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct CollectReport {
+    /// Attempts run from the start of the collection (all processes), up to and
+    /// including the one that gave the last demo.
+    pub attempts: u64,
+    /// Successful attempts, i.e. demos.
+    pub successes: u64,
+    /// Failure kinds of the attempts this process judged (sorted by kind).
+    pub failure_kinds: BTreeMap<String, u64>,
+}
+
+impl CollectReport {
+    /// successes / attempts.
+    pub fn success_rate(&self) -> f64 {
+        if self.attempts == 0 { 0.0 } else { self.successes as f64 / self.attempts as f64 }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn drive(
+    args: &CollectArgs,
+    meta: &CollectMeta,
+    sink: &mut dataset_io::Sink,
+    episodes: usize,
+    workers: usize,
+    start_attempt: u64,
+    max_attempts: u64,
+    bar: &ProgressBar,
+) -> anyhow::Result<CollectReport> {
+    let next = AtomicU64::new(start_attempt);
+    let stop = AtomicBool::new(false);
+    let (tx, rx) = mpsc::channel::<AttemptResult>();
+    let mut report = CollectReport {
+        attempts: start_attempt,
+        successes: sink.num_episodes() as u64,
+        failure_kinds: BTreeMap::new(),
+    };
+    std::thread::scope(|scope| -> anyhow::Result<()> {
+        for _ in 0..workers {
+            let tx = tx.clone();
+            let (next, stop) = (&next, &stop);
+            scope.spawn(move || worker(args, meta, next, stop, max_attempts, &tx));
+        }
+        drop(tx);
+        let mut pending: BTreeMap<u64, anyhow::Result<EpisodeRecord>> = BTreeMap::new();
+        let mut expected = start_attempt;
+        for (attempt, result) in &rx {
+            pending.insert(attempt, result);
+            while let Some(result) = pending.remove(&expected) {
+                let record = result.with_context(|| format!("attempt {expected}"));
+                let record = match record {
+                    Ok(r) => r,
+                    Err(e) => {
+                        stop.store(true, Ordering::SeqCst);
+                        return Err(e);
+                    }
+                };
+                commit(sink, &mut report, expected, record, bar, args.quiet)?;
+                expected += 1;
+                if sink.num_episodes() >= episodes {
+                    stop.store(true, Ordering::SeqCst);
+                    return Ok(());
+                }
+            }
+        }
+        Ok(())
+    })?;
+    Ok(report)
+}
+
+fn commit(
+    sink: &mut dataset_io::Sink,
+    report: &mut CollectReport,
+    attempt: u64,
+    record: EpisodeRecord,
+    bar: &ProgressBar,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    report.attempts = attempt + 1;
+    if record.outcome.success {
+        sink.append(attempt, &record)?;
+        report.successes += 1;
+        if quiet {
+            println!(
+                "demo {} from attempt {attempt} ({} steps)",
+                sink.num_episodes() - 1,
+                record.steps
+            );
+        }
+    } else if let Some(f) = &record.outcome.failure {
+        *report.failure_kinds.entry(f.kind.to_owned()).or_default() += 1;
+    }
+    bar.set_position(sink.num_episodes() as u64);
+    bar.set_message(format!(
+        "{} attempts, success {:.0} %",
+        report.attempts,
+        100.0 * report.success_rate()
+    ));
+    Ok(())
+}
+
+fn worker(
+    args: &CollectArgs,
+    meta: &CollectMeta,
+    next: &AtomicU64,
+    stop: &AtomicBool,
+    max_attempts: u64,
+    tx: &mpsc::Sender<AttemptResult>,
+) {
+    let options = TaskEnvOptions {
+        camera: Some(meta.camera),
+        control: None,
+    };
+    let mut env = match TaskEnv::new(&args.task, &options) {
+        Ok(env) => env,
+        Err(e) => {
+            let attempt = next.fetch_add(1, Ordering::SeqCst);
+            let _ = tx.send((attempt, Err(e.into())));
+            return;
+        }
+    };
+    while !stop.load(Ordering::SeqCst) {
+        let attempt = next.fetch_add(1, Ordering::SeqCst);
+        if attempt >= max_attempts {
+            return;
+        }
+        let seed = episode_seed(args.seed, attempt);
+        let result = rollout_demo(&mut env, seed, true).map_err(anyhow::Error::from);
+        if tx.send((attempt, result)).is_err() {
+            return;
+        }
+    }
+}

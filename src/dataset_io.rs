@@ -1,0 +1,204 @@
+//! Demo datasets of `cgp collect`: the schema for a task's robot and camera size, the
+//! root attributes (task, robot, seeds, controller gains, rates, versions, configs), and
+//! the conversion of recorded episodes into dataset episodes.
+//!
+//! Keys (diffusion_policy ReplayBuffer layout, axis 0 = policy step at 5 Hz):
+//! `data/state` f32 [N, state_dim] (x_t), `data/target` f32 [N, action_dim] (a_t as applied),
+//! `data/tactile` f32 [N, 748, 3] (DG-5F taxels, N) or u8 [N, 4, 72, 72, 3] (Digit360),
+//! `data/agentview_image` and `data/wristview_image` u8 [N, H, W, 3], `data/time` f64 [N]
+//! (s since the episode start); `meta/episode_ends` i64 [E], `meta/episode_seed` u64 [E],
+//! `meta/attempt_index` i64 [E].
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use cgp_data::{ArrayData, ArraySpec, DType, Dataset, DatasetSchema, DatasetWriter, Episode};
+use cgp_env::observation::{CAMERAS, CameraConfig};
+use cgp_tasks::{EpisodeRecord, TactileColumn, TaskEnv};
+use serde_json::{Value, json};
+
+use crate::collect::CollectReport;
+
+/// Everything that identifies a collection: what goes in the root attributes.
+#[derive(Debug, Clone)]
+pub struct CollectMeta {
+    /// Task name.
+    pub task: String,
+    /// Base seed.
+    pub seed: u64,
+    /// Camera size.
+    pub camera: CameraConfig,
+    /// The dataset schema.
+    pub schema: DatasetSchema,
+    /// The root attributes.
+    pub attrs: Value,
+}
+
+impl CollectMeta {
+    /// The metadata of a collection of `env`'s task.
+    pub fn new(env: &TaskEnv, seed: u64, camera: CameraConfig) -> Self {
+        let spec = env.spec();
+        let robot = env.env().robot().spec();
+        let control = env.env().controller().config();
+        let image = [camera.height, camera.width, 3];
+        let tactile = match robot.tactile_kind {
+            cgp_env::robot::TactileKind::Array => DType::F32,
+            _ => DType::U8,
+        };
+        let mut data = vec![
+            ArraySpec::new("state", DType::F32, &[robot.state_layout().dim()]).with_chunk_steps(512),
+            ArraySpec::new("target", DType::F32, &[robot.target_layout().dim()]).with_chunk_steps(512),
+            ArraySpec::new("time", DType::F64, &[]).with_chunk_steps(512),
+            ArraySpec::new("tactile", tactile, robot.tactile_shape).with_chunk_steps(32),
+        ];
+        for name in CAMERAS {
+            data.push(ArraySpec::new(&format!("{name}_image"), DType::U8, &image).with_chunk_steps(16));
+        }
+        let schema = DatasetSchema {
+            data,
+            meta: vec![
+                ArraySpec::new("episode_seed", DType::U64, &[]),
+                ArraySpec::new("attempt_index", DType::I64, &[]),
+            ],
+        };
+        let attrs = json!({
+            "task": spec.name,
+            "robot": robot.name,
+            "seed": seed,
+            "episode_seed_rule": "episode_seed(seed, attempt_index) (cgp_tasks::seeding)",
+            "task_spec": spec,
+            "task_config": env.task().config(),
+            "control": control,
+            "rates": {
+                "physics_hz": 1.0 / control.timestep_secs,
+                "policy_hz": control.policy_hz,
+                "physics_steps_per_policy_step": control.steps_per_policy(),
+            },
+            "camera": { "height": camera.height, "width": camera.width, "names": CAMERAS },
+            "state_layout": layout_json(&robot.state_layout()),
+            "target_layout": layout_json(&robot.target_layout()),
+            "cgp_version": env!("CARGO_PKG_VERSION"),
+            "mujoco_version": cgp_env::MUJOCO_VERSION,
+        });
+        Self { task: spec.name.to_owned(), seed, camera, schema, attrs }
+    }
+}
+
+fn layout_json(layout: &cgp_env::spaces::Layout) -> Value {
+    Value::Array(
+        layout
+            .fields()
+            .iter()
+            .map(|f| json!({ "name": f.name, "start": f.range.start, "end": f.range.end }))
+            .collect(),
+    )
+}
+
+/// Where a collection's episodes go.
+#[derive(Debug)]
+pub struct Sink {
+    writer: DatasetWriter,
+    next_attempt: u64,
+}
+
+impl Sink {
+    /// Creates a new dataset at `path` (refused if it exists).
+    ///
+    /// # Errors
+    /// An existing or unwritable path, named.
+    pub fn create(path: &Path, meta: &CollectMeta) -> anyhow::Result<Self> {
+        if path.exists() {
+            bail!("{} already exists; pass --resume to continue that collection, or choose another --out", path.display());
+        }
+        let writer = DatasetWriter::create(path, meta.schema.clone(), meta.attrs.clone())
+            .with_context(|| format!("creating dataset {}", path.display()))?;
+        Ok(Self { writer, next_attempt: 0 })
+    }
+
+    /// Reopens `path` to continue its collection, which must have the same task, seed,
+    /// camera size and schema.
+    ///
+    /// # Errors
+    /// A missing, corrupt or mismatching dataset, named.
+    pub fn resume(path: &Path, meta: &CollectMeta) -> anyhow::Result<Self> {
+        let existing = Dataset::open(path).with_context(|| format!("--resume: opening {}", path.display()))?;
+        let attrs = existing.attrs();
+        for key in ["task", "seed", "camera", "robot"] {
+            let (found, want) = (attrs.get(key), meta.attrs.get(key));
+            if found != want {
+                bail!(
+                    "--resume: {} was collected with {key} = {}, this run has {key} = {}",
+                    path.display(),
+                    found.map_or("nothing".to_owned(), ToString::to_string),
+                    want.map_or("nothing".to_owned(), ToString::to_string)
+                );
+            }
+        }
+        let attempts = existing.read_meta("attempt_index")?;
+        let next_attempt = attempts.as_i64().and_then(|a| a.last().copied()).map_or(0, |a| a.unsigned_abs() + 1);
+        drop(existing);
+        let writer = DatasetWriter::resume(path, &meta.schema)
+            .with_context(|| format!("--resume: reopening {}", path.display()))?;
+        Ok(Self { writer, next_attempt })
+    }
+
+    /// Committed episodes.
+    pub fn num_episodes(&self) -> usize {
+        self.writer.num_episodes()
+    }
+
+    /// The first attempt index this process must run.
+    pub fn next_attempt(&self) -> u64 {
+        self.next_attempt
+    }
+
+    /// Appends one successful attempt atomically.
+    ///
+    /// # Errors
+    /// A record that does not fit the schema, or an I/O failure.
+    pub fn append(&mut self, attempt: u64, record: &EpisodeRecord) -> anyhow::Result<()> {
+        let episode = to_episode(attempt, record)?;
+        self.writer
+            .append_episode(&episode)
+            .with_context(|| format!("appending attempt {attempt} to {}", self.writer.path().display()))?;
+        self.next_attempt = attempt + 1;
+        Ok(())
+    }
+
+    /// Records the collection statistics in the root attributes.
+    ///
+    /// # Errors
+    /// An I/O failure.
+    pub fn finish(&mut self, report: &CollectReport) -> anyhow::Result<()> {
+        self.writer
+            .update_attrs("collection", serde_json::to_value(report)?)
+            .with_context(|| format!("writing attributes of {}", self.writer.path().display()))?;
+        Ok(())
+    }
+}
+
+/// A recorded episode as a dataset episode.
+///
+/// # Errors
+/// A record without sensor data.
+pub fn to_episode(attempt: u64, record: &EpisodeRecord) -> anyhow::Result<Episode> {
+    let Some(tactile) = &record.tactile else {
+        bail!("attempt {attempt} was recorded without sensors");
+    };
+    let tactile = match tactile {
+        TactileColumn::Array(v) => ArrayData::F32(v.clone()),
+        TactileColumn::Images(v) => ArrayData::U8(v.clone()),
+    };
+    let t0 = record.time_secs.first().copied().unwrap_or(0.0);
+    let mut episode = Episode::new(record.steps)
+        .with_data("state", ArrayData::F32(record.state.clone()))
+        .with_data("target", ArrayData::F32(record.target.clone()))
+        .with_data("time", ArrayData::F64(record.time_secs.iter().map(|t| t - t0).collect()))
+        .with_data("tactile", tactile)
+        .with_meta("episode_seed", ArrayData::U64(vec![record.episode_seed]))
+        .with_meta("attempt_index", ArrayData::I64(vec![i64::try_from(attempt)?]));
+    for (name, images) in CAMERAS.iter().zip(&record.images) {
+        episode = episode.with_data(&format!("{name}_image"), ArrayData::U8(images.clone()));
+    }
+    Ok(episode)
+}
