@@ -4,6 +4,7 @@ use crate::task::{TaskError, TaskSpec};
 
 /// Every registered task, in `cgp tasks` order.
 pub static TASKS: &[&TaskSpec] = &[
+    &crate::egg::EGG,
     // tasks are listed here as they land: box-flip, egg, dish-wipe (UR5e + DG-5F).
 ];
 

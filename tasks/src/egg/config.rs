@@ -1,0 +1,147 @@
+//! [`EggConfig`]: the egg task's settings (break threshold, success and failure rules,
+//! randomisation ranges), with the reasoning behind every default.
+
+use serde::{Deserialize, Serialize};
+
+use crate::robot_init::RobotInit;
+use crate::task::TaskError;
+
+/// Settings of the `egg` task. The registry's task uses [`EggConfig::default`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EggConfig {
+    /// The egg cracks when one body's total contact force on it exceeds this, N.
+    ///
+    /// Default 8 N. A real hen's egg survives about 30–50 N of slow compression (less
+    /// across its width than end to end, and far less under a sharp impact), which the
+    /// DG-5F can hardly reach with a fingertip grasp, so a real-egg threshold would make
+    /// the egg unbreakable here. What makes the task delicate is the ratio between a
+    /// careful grasp and what the hand can do: lifting the 60 g egg with the thumb against
+    /// the fingers (friction 0.7 on both sides) needs a squeeze of only
+    /// 0.59 N / (2 · 0.7) ≈ 0.4 N, and a careful grasp with a 3–5× margin presses
+    /// 1.5–2.5 N, while one finger at its 1.5 N·m torque limit pushes about 15 N and
+    /// a hand closed fully onto the egg far more. 8 N sits at about 4× a careful squeeze
+    /// and half a single finger's strength: a hand commanded well past contact, a finger
+    /// slammed onto the shell, a palm pressed 3 cm into it (arm stiffness 300 N/m) or a
+    /// drop from grasp height cracks it, while a regulated grasp does not.
+    pub break_force_n: f64,
+    /// The egg centre must be at least this far above its resting height to count as
+    /// held, m. Default 5 cm: clearly off the table (the demonstrator lifts ~10 cm).
+    pub lift_height_m: f64,
+    /// How long the egg must be held continuously, s. Default 4 s (the paper's rule).
+    pub hold_secs: f64,
+    /// Largest egg speed that counts as held stably, m/s. Default 5 cm/s: still while
+    /// the arm holds its pose, but not during the lift itself.
+    pub hold_speed_mps: f64,
+    /// Once the egg has been this far above its resting height in the hand and off the
+    /// table, it counts as lifted (for the `dropped` rule), m. Default 2 cm.
+    pub lifted_m: f64,
+    /// A lifted egg whose centre comes back within this of its resting height has been
+    /// dropped, m. Default 1 cm (lifted 2 cm, then fell at least 1 cm back to the table).
+    pub drop_height_m: f64,
+    /// Range of the egg centre's x, m (world). Default 0.45–0.60: on the table in front
+    /// of the robot, where a top-down grasp from any yaw is reachable.
+    pub egg_x_m: [f64; 2],
+    /// Range of the egg centre's y, m (world). Default ±0.12.
+    pub egg_y_m: [f64; 2],
+    /// Largest end-effector offset of the initial robot state per axis, m.
+    /// Default ±2 cm, ±2 cm, ±1.5 cm around home.
+    pub robot_pos_m: [f64; 3],
+    /// Largest yaw offset of the initial end-effector, rad. Default ±0.1.
+    pub robot_yaw_rad: f64,
+    /// Largest offset of each initial hand joint, rad. Default ±0.05.
+    pub robot_hand_rad: f64,
+}
+
+impl Default for EggConfig {
+    fn default() -> Self {
+        let init = RobotInit::default();
+        Self {
+            break_force_n: 8.0,
+            lift_height_m: 0.05,
+            hold_secs: 4.0,
+            hold_speed_mps: 0.05,
+            lifted_m: 0.02,
+            drop_height_m: 0.01,
+            egg_x_m: [0.45, 0.60],
+            egg_y_m: [-0.12, 0.12],
+            robot_pos_m: init.pos_m,
+            robot_yaw_rad: init.yaw_rad,
+            robot_hand_rad: init.hand_rad,
+        }
+    }
+}
+
+/// The table top's extent in world x and y, m (assets/scenes/base.xml), less a 3 cm
+/// margin for the egg.
+const TABLE_X_M: [f64; 2] = [0.28, 0.82];
+const TABLE_Y_M: [f64; 2] = [-0.42, 0.42];
+
+fn bad(field: &'static str, value: impl std::fmt::Debug, reason: &str) -> TaskError {
+    TaskError::BadSetting {
+        field,
+        value: format!("{value:?}"),
+        reason: reason.to_owned(),
+    }
+}
+
+fn positive(field: &'static str, v: f64) -> Result<(), TaskError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(bad(field, v, "must be finite and > 0"))
+    }
+}
+
+fn range_within(field: &'static str, r: [f64; 2], within: [f64; 2]) -> Result<(), TaskError> {
+    if r.iter().all(|v| v.is_finite()) && r[0] <= r[1] && r[0] >= within[0] && r[1] <= within[1] {
+        Ok(())
+    } else {
+        Err(bad(
+            field,
+            r,
+            &format!("must be [lo, hi] with lo <= hi inside the table top {within:?} m"),
+        ))
+    }
+}
+
+impl EggConfig {
+    /// Checks every setting.
+    ///
+    /// # Errors
+    /// [`TaskError::BadSetting`] naming the first bad field and its value.
+    pub fn validate(&self) -> Result<(), TaskError> {
+        positive("egg.break_force_n", self.break_force_n)?;
+        positive("egg.lift_height_m", self.lift_height_m)?;
+        positive("egg.hold_secs", self.hold_secs)?;
+        positive("egg.hold_speed_mps", self.hold_speed_mps)?;
+        positive("egg.lifted_m", self.lifted_m)?;
+        positive("egg.drop_height_m", self.drop_height_m)?;
+        if self.drop_height_m >= self.lifted_m {
+            return Err(bad("egg.drop_height_m", self.drop_height_m, "must be below egg.lifted_m"));
+        }
+        if self.lifted_m > self.lift_height_m {
+            return Err(bad("egg.lifted_m", self.lifted_m, "must not exceed egg.lift_height_m"));
+        }
+        range_within("egg.egg_x_m", self.egg_x_m, TABLE_X_M)?;
+        range_within("egg.egg_y_m", self.egg_y_m, TABLE_Y_M)?;
+        let robot = self.robot_pos_m.iter().chain([&self.robot_yaw_rad, &self.robot_hand_rad]);
+        if robot.clone().any(|v| !v.is_finite() || *v < 0.0) {
+            return Err(bad(
+                "egg.robot_pos_m / robot_yaw_rad / robot_hand_rad",
+                robot.collect::<Vec<_>>(),
+                "robot offsets must be finite and >= 0",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The initial robot state's ranges.
+    pub fn robot_init(&self) -> RobotInit {
+        RobotInit {
+            pos_m: self.robot_pos_m,
+            yaw_rad: self.robot_yaw_rad,
+            hand_rad: self.robot_hand_rad,
+        }
+    }
+}
