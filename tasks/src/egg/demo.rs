@@ -23,6 +23,9 @@ use crate::seeding::TaskRng;
 
 /// Half-lengths of the egg toward its pointy (+x) and blunt (−x) ends, m.
 const HALF_LENGTH_M: [f64; 2] = [0.031, 0.026];
+/// The centre of mass lies this far from the egg centre toward the pointy end, m
+/// (two half-ellipsoids: 3 (a_pointy - a_blunt) / 8).
+const COM_OFFSET_M: f64 = 3.0 * (HALF_LENGTH_M[0] - HALF_LENGTH_M[1]) / 8.0;
 /// Depth of the "deep" IK shape inside the egg surface, m.
 const DEEP_M: f64 = 0.01;
 /// Fingertips stand this far outside the egg surface in the open shape, m.
@@ -104,12 +107,15 @@ fn tip_targets(g: &Vector3<f64>, pointy: f64, below_m: f64, inward_m: f64) -> [V
         (r * r - below_m * below_m).max(0.0).sqrt()
     };
     let x = g.x + below_m;
+    // thumb and middle finger pinch through the centre of mass, so gravity does not
+    // twist the egg about the pinch axis; index and ring flank them
+    let com = pointy * COM_OFFSET_M;
     let finger = |dy: f64| Vector3::new(x, g.y + dy, g.z + half_width(dy) - inward_m);
     [
-        Vector3::new(x, g.y + 0.003, g.z - half_width(0.003) + inward_m),
-        finger(0.02),
-        finger(0.0),
-        finger(-0.02),
+        Vector3::new(x, g.y + com, g.z - half_width(com) + inward_m),
+        finger(com + 0.02),
+        finger(com),
+        finger(com - 0.02),
     ]
 }
 
@@ -123,11 +129,15 @@ fn solve_shape(env: &RobotSim, plan: &Plan, pointy: f64) -> Option<GraspShape> {
         max_iters: 600,
         ..IkConfig::default()
     };
+    // the little finger takes no part: straightened along the palm, well above the egg
+    let mut hand0 = robot.home_hand().to_vec();
+    let little = hand0.len().saturating_sub(4);
+    hand0[little..].fill(0.0);
     let mut solve = |inward_m: f64| {
         let t = tip_targets(&plan.palm_offset_m, pointy, plan.below_m, inward_m);
         let world: Vec<Option<Vector3<f64>>> =
             t.iter().map(|p| Some(p_home + r_home * p)).chain([None]).collect();
-        kin.solve_fingertips(robot.home_arm(), robot.home_hand(), &world, &config).q
+        kin.solve_fingertips(robot.home_arm(), &hand0, &world, &config).q
     };
     Some(GraspShape {
         open: solve(-OPEN_M),
@@ -149,9 +159,10 @@ pub struct EggDemo {
     /// The grasp pose's end-effector position, frozen when the fingers start closing.
     grasp_pos: Option<Vector3<f64>>,
     squeeze_m: f64,
-    /// The egg centre in the palm frame when the lift started, m.
-    held_at: Option<Vector3<f64>>,
-    /// The largest slip from there that has been answered with more squeeze, m.
+    /// The egg pose in the palm frame when the lift started (centre m, orientation).
+    held_at: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
+    /// The largest slip from there that has been answered with more squeeze
+    /// (centre m + rotation rad × 0.02 m).
     slip_answered_m: f64,
     phase: &'static str,
 }
@@ -199,10 +210,11 @@ impl EggDemo {
         strongest(loads.into_iter().filter(|l| self.hand.contains(&l.body))).map_or(0.0, |l| l.force_n)
     }
 
-    /// The egg centre in the palm frame, m.
-    fn egg_in_palm(&self, env: &RobotSim) -> Vector3<f64> {
+    /// The egg pose in the palm frame (centre m, orientation).
+    fn egg_in_palm(&self, env: &RobotSim) -> (Vector3<f64>, UnitQuaternion<f64>) {
         let (pos, quat) = env.robot().ee_pose(env.sim());
-        quat.inverse() * (self.shell.centre(env.sim()) - pos)
+        let inv = quat.inverse();
+        (inv * (self.shell.centre(env.sim()) - pos), inv * self.shell.quat(env.sim()))
     }
 
     /// Adjusts the squeeze toward the target force, and squeezes more when the egg slips
@@ -218,8 +230,10 @@ impl EggDemo {
             self.squeeze_m += up_m;
         }
         if lifting {
-            let now = self.egg_in_palm(env);
-            let slip = (now - *self.held_at.get_or_insert(now)).norm();
+            let (pos, rot) = self.egg_in_palm(env);
+            let (pos0, rot0) = *self.held_at.get_or_insert((pos, rot));
+            // a twist of the egg moves its ends by ~2 cm per radian at the fingertips
+            let slip = (pos - pos0).norm() + 0.02 * rot.angle_to(&rot0);
             if slip > self.slip_answered_m + 0.001 && f < 0.6 * self.break_force_n {
                 self.slip_answered_m = slip;
                 self.squeeze_m += 0.001;
