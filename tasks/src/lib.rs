@@ -6,6 +6,7 @@
 //! It depends on cgp-env only; policies never see this crate, so N tasks and M methods
 //! cost N + M code. Every episode is seeded from (seed, episode index) ([`seeding`]).
 
+pub mod box_flip;
 pub mod demonstrator;
 pub mod env;
 pub mod objects;

@@ -1,0 +1,269 @@
+//! The scripted demonstrator of `box-flip`: a finger-driven pivot.
+//!
+//! The palm comes down behind the lying box with the thumb and little finger out of the
+//! way; the index, middle and ring fingertips land on the top face next to its near end and
+//! press into it. Then the fingers curl: their pads drag the top face back towards the palm
+//! by friction, so the box pivots about its near bottom edge on the table and its far end
+//! rises. The flip angle commanded leads the measured one by a bounded amount (closed loop
+//! on the box pose, at 5 Hz), the palm following the curl along the precomputed key table
+//! ([`super::plan`]). Once the box is past its balance angle (65.6°) the fingers let go,
+//! the hand backs off and rises, and the box drops onto its end and stands on its own.
+//!
+//! Varied per episode (demonstrator rng): where the pads land along the face, grip depth,
+//! curl shape and pitch, approach timing, flip rate, lead and release angle.
+
+use cgp_env::RobotSim;
+use cgp_env::control::Target;
+use nalgebra::Vector3;
+use rand::RngExt;
+
+use super::BOX_HALF_LENGTH_M;
+use super::plan::{Heading, Key, KeyTable, Shape, face_normal, palm_quat, spare_fingers, KEY_MAX_DEG, KEY_STEP_DEG};
+use crate::demonstrator::{Demonstrator, lerp_target};
+use crate::objects::{FreeBody, body_rotation};
+use crate::seeding::TaskRng;
+
+/// What the demonstrator reads of the box at the start.
+#[derive(Debug, Clone, Copy)]
+pub struct FlipPlan {
+    /// The box.
+    pub flip_box: FreeBody,
+    /// The heading frame of the lying box.
+    pub heading: Heading,
+}
+
+impl FlipPlan {
+    /// Reads the box's pose in `env`.
+    pub fn observe(env: &RobotSim, flip_box: FreeBody, table_z: f64) -> Self {
+        let centre = flip_box.pos(env.sim());
+        let axis = body_rotation(env.sim(), flip_box.body).column(2).into_owned();
+        Self {
+            flip_box,
+            heading: Heading::of_lying_box(centre, axis, table_z),
+        }
+    }
+}
+
+/// Timing and closed-loop settings of one demonstration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Timing {
+    approach_secs: f64,
+    descend_secs: f64,
+    rate_degps: f64,
+    lead_deg: f64,
+    release_deg: f64,
+    flip_timeout_secs: f64,
+}
+
+/// The demonstrator's phases.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Approach,
+    Descend,
+    Flip,
+    Release,
+    Retreat,
+    Done,
+}
+
+impl Phase {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Approach => "approach",
+            Self::Descend => "descend",
+            Self::Flip => "flip",
+            Self::Release => "release",
+            Self::Retreat => "retreat",
+            Self::Done => "done",
+        }
+    }
+}
+
+/// The box-flip demonstrator (see the module doc).
+#[derive(Debug, Clone)]
+pub struct BoxFlipDemo {
+    plan: Option<FlipPlan>,
+    keys: Option<KeyTable>,
+    timing: Timing,
+    start: Target,
+    phase: Phase,
+    phase_start_secs: f64,
+    phase_from: Target,
+    theta_cmd_deg: f64,
+    last: Target,
+}
+
+impl BoxFlipDemo {
+    /// A demonstration of the episode in `env`, varied by `rng`. Without a plan (an unbound
+    /// task) it holds the robot still.
+    pub fn new(env: &RobotSim, plan: Option<FlipPlan>, rng: &mut TaskRng) -> Self {
+        let shape = Shape {
+            edge_offset_m: rng.random_range(0.010..0.016),
+            press_m: rng.random_range(-0.004..-0.001),
+            tip_start_m: [rng.random_range(0.07..0.08), rng.random_range(0.16..0.17)],
+            tip_end_m: [rng.random_range(0.11..0.12), rng.random_range(0.10..0.11)],
+            curl_end_deg: rng.random_range(65.0..75.0),
+            pitch_end_rad: rng.random_range(0.05..0.15),
+        };
+        let timing = Timing {
+            approach_secs: rng.random_range(1.4..1.9),
+            descend_secs: rng.random_range(0.6..0.8),
+            rate_degps: rng.random_range(25.0..32.0),
+            lead_deg: rng.random_range(30.0..38.0),
+            release_deg: rng.random_range(68.0..72.0),
+            flip_timeout_secs: 6.0,
+        };
+        let mut shape = shape;
+        let mut timing = timing;
+        let ev = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+        if let Some(v) = ev("BOX_PRESS") { shape.press_m = v; }
+        if let Some(v) = ev("BOX_LEAD") { timing.lead_deg = v; }
+        if let Some(v) = ev("BOX_DX") { shape.edge_offset_m = v; }
+        if let Some(v) = ev("BOX_T0X") { shape.tip_start_m[0] = v; }
+        if let Some(v) = ev("BOX_T0Z") { shape.tip_start_m[1] = v; }
+        if let Some(v) = ev("BOX_T1X") { shape.tip_end_m[0] = v; }
+        if let Some(v) = ev("BOX_T1Z") { shape.tip_end_m[1] = v; }
+        if let Some(v) = ev("BOX_PITCH") { shape.pitch_end_rad = v; }
+        let keys = plan.as_ref().and_then(|_| KeyTable::solve(env, &shape));
+        let start = Target::hold(env.robot(), env.sim());
+        Self {
+            plan,
+            keys,
+            timing,
+            phase: Phase::Approach,
+            phase_start_secs: env.sim().time_secs(),
+            phase_from: start.clone(),
+            theta_cmd_deg: 0.0,
+            last: start.clone(),
+            start,
+        }
+    }
+
+    /// The key table (for diagnostics).
+    pub fn keys(&self) -> Option<&KeyTable> {
+        self.keys.as_ref()
+    }
+
+    fn enter(&mut self, phase: Phase, now: f64, from: &Target) {
+        self.phase = phase;
+        self.phase_start_secs = now;
+        self.phase_from = from.clone();
+    }
+
+    /// The box's flip angle: its long axis's elevation above the table, deg.
+    fn theta_deg(env: &RobotSim, plan: &FlipPlan) -> f64 {
+        let axis = body_rotation(env.sim(), plan.flip_box.body).column(2).into_owned();
+        axis.z.abs().clamp(0.0, 1.0).asin().to_degrees()
+    }
+
+    fn step_target(&mut self, env: &RobotSim, plan: &FlipPlan, keys: &KeyTable) -> Target {
+        let now = env.sim().time_secs();
+        let elapsed = now - self.phase_start_secs;
+        let h = &plan.heading;
+        let theta = Self::theta_deg(env, plan);
+        let t = self.timing;
+        let ramp = |d: f64| smooth((elapsed / d).clamp(0.0, 1.0));
+        match self.phase {
+            Phase::Approach => {
+                let goal = h.target(&keys.clear[0], Vector3::new(0.0, 0.0, 0.04));
+                let target = lerp_target(&self.phase_from, &goal, ramp(t.approach_secs));
+                if elapsed >= t.approach_secs {
+                    self.enter(Phase::Descend, now, &target);
+                }
+                target
+            }
+            Phase::Descend => {
+                let goal = h.target(&keys.press[0], Vector3::zeros());
+                let target = lerp_target(&self.phase_from, &goal, ramp(t.descend_secs));
+                if elapsed >= t.descend_secs {
+                    self.enter(Phase::Flip, now, &target);
+                }
+                target
+            }
+            Phase::Flip => {
+                let step = t.rate_degps * 0.2;
+                self.theta_cmd_deg = (self.theta_cmd_deg + step).min(theta + t.lead_deg).min(KEY_MAX_DEG);
+                let target = h.target(&key_at(&keys.press, self.theta_cmd_deg), Vector3::zeros());
+                if theta >= t.release_deg || elapsed >= t.flip_timeout_secs {
+                    self.enter(Phase::Release, now, &target);
+                }
+                target
+            }
+            Phase::Release => {
+                let back = face_normal(self.theta_cmd_deg.to_radians()) * 0.01 + Vector3::new(-0.02, 0.0, 0.0);
+                let goal = h.target(&key_at(&keys.clear, self.theta_cmd_deg), back);
+                let target = lerp_target(&self.phase_from, &goal, ramp(0.4));
+                if elapsed >= 0.4 {
+                    self.enter(Phase::Retreat, now, &target);
+                }
+                target
+            }
+            Phase::Retreat => {
+                let mut hand = self.start.hand_qpos.clone();
+                spare_fingers(&mut hand);
+                let key = Key {
+                    ee_pos: Vector3::new(-0.2, 0.0, 0.25 + BOX_HALF_LENGTH_M),
+                    ee_quat: palm_quat(0.0),
+                    hand_qpos: hand,
+                    ik_err_m: 0.0,
+                };
+                let goal = h.target(&key, Vector3::zeros());
+                let target = lerp_target(&self.phase_from, &goal, ramp(1.2));
+                if elapsed >= 1.2 {
+                    self.enter(Phase::Done, now, &target);
+                }
+                target
+            }
+            Phase::Done => self.last.clone(),
+        }
+    }
+}
+
+/// Smoothstep 3s² − 2s³.
+fn smooth(s: f64) -> f64 {
+    s * s * (3.0 - 2.0 * s)
+}
+
+/// The key at flip angle `theta_deg`, interpolated between table entries.
+fn key_at(table: &[Key], theta_deg: f64) -> Key {
+    let x = (theta_deg / KEY_STEP_DEG).clamp(0.0, (table.len().max(1) - 1) as f64);
+    let i = (x.floor() as usize).min(table.len().saturating_sub(2));
+    let (Some(a), Some(b)) = (table.get(i), table.get(i + 1)) else {
+        return table.first().cloned().unwrap_or(Key {
+            ee_pos: Vector3::zeros(),
+            ee_quat: palm_quat(0.0),
+            hand_qpos: Vec::new(),
+            ik_err_m: 0.0,
+        });
+    };
+    let s = x - i as f64;
+    Key {
+        ee_pos: a.ee_pos.lerp(&b.ee_pos, s),
+        ee_quat: a.ee_quat.try_slerp(&b.ee_quat, s, 1e-9).unwrap_or(b.ee_quat),
+        hand_qpos: a.hand_qpos.iter().zip(&b.hand_qpos).map(|(p, q)| p + (q - p) * s).collect(),
+        ik_err_m: a.ik_err_m.max(b.ik_err_m),
+    }
+}
+
+impl Demonstrator for BoxFlipDemo {
+    fn act(&mut self, env: &RobotSim, _step: usize) -> Target {
+        let (Some(plan), Some(keys)) = (self.plan, self.keys.take()) else {
+            return self.last.clone();
+        };
+        let target = self.step_target(env, &plan, &keys);
+        self.keys = Some(keys);
+        self.last = target.clone();
+        target
+    }
+
+    fn phase(&self) -> &str {
+        self.phase.name()
+    }
+}
+
+impl BoxFlipDemo {
+    /// Diagnostics: commanded flip angle, deg, and the plan.
+    pub fn debug_state(&self) -> (f64, Option<FlipPlan>) {
+        (self.theta_cmd_deg, self.plan)
+    }
+}
