@@ -6,7 +6,10 @@
 //! by friction, so the box pivots about its near bottom edge on the table and its far end
 //! rises. The flip angle commanded leads the measured one by a bounded amount (closed loop
 //! on the box pose, at 5 Hz), the palm following the curl along the precomputed key table
-//! ([`super::plan`]). Once the box is past its balance angle (65.6°) the fingers let go,
+//! ([`super::plan`]); the commanded pads are kept just inside the face where the box
+//! actually is, and a slow admittance loop on the measured fingertip force raises or lowers
+//! the palm so the pads press with about 2 N (pressing harder only pins the box down).
+//! Once the box is past its balance angle (65.6°) the fingers let go,
 //! the hand backs off and rises, and the box drops onto its end and stands on its own.
 //!
 //! Varied per episode (demonstrator rng): where the pads land along the face, grip depth,
@@ -14,11 +17,15 @@
 
 use cgp_env::RobotSim;
 use cgp_env::control::Target;
+use cgp_env::tactile::contact_force_world;
 use nalgebra::Vector3;
 use rand::RngExt;
 
-use super::BOX_HALF_LENGTH_M;
-use super::plan::{Heading, Key, KeyTable, Shape, face_normal, palm_quat, spare_fingers, KEY_MAX_DEG, KEY_STEP_DEG};
+use super::BOX_HALF_WIDTH_M;
+use super::plan::{
+    Heading, KEY_MAX_DEG, KEY_STEP_DEG, Key, KeyTable, Shape, contact_point, face_normal,
+    palm_quat, spare_fingers,
+};
 use crate::demonstrator::{Demonstrator, lerp_target};
 use crate::objects::{FreeBody, body_rotation};
 use crate::seeding::TaskRng;
@@ -30,16 +37,22 @@ pub struct FlipPlan {
     pub flip_box: FreeBody,
     /// The heading frame of the lying box.
     pub heading: Heading,
+    /// The table's body index (contacts with it are not the hand's).
+    pub table_body: i32,
 }
 
 impl FlipPlan {
     /// Reads the box's pose in `env`.
-    pub fn observe(env: &RobotSim, flip_box: FreeBody, table_z: f64) -> Self {
+    pub fn observe(env: &RobotSim, flip_box: FreeBody, table: cgp_env::BodyId) -> Self {
+        let table_z = crate::objects::body_pos(env.sim(), table).z;
         let centre = flip_box.pos(env.sim());
-        let axis = body_rotation(env.sim(), flip_box.body).column(2).into_owned();
+        let axis = body_rotation(env.sim(), flip_box.body)
+            .column(2)
+            .into_owned();
         Self {
             flip_box,
             heading: Heading::of_lying_box(centre, axis, table_z),
+            table_body: i32::try_from(table.index()).unwrap_or(-1),
         }
     }
 }
@@ -53,6 +66,7 @@ struct Timing {
     lead_deg: f64,
     release_deg: f64,
     flip_timeout_secs: f64,
+    grip_n: f64,
 }
 
 /// The demonstrator's phases.
@@ -85,11 +99,13 @@ pub struct BoxFlipDemo {
     plan: Option<FlipPlan>,
     keys: Option<KeyTable>,
     timing: Timing,
+    shape: Shape,
     start: Target,
     phase: Phase,
     phase_start_secs: f64,
     phase_from: Target,
     theta_cmd_deg: f64,
+    lift_m: f64,
     last: Target,
 }
 
@@ -99,7 +115,7 @@ impl BoxFlipDemo {
     pub fn new(env: &RobotSim, plan: Option<FlipPlan>, rng: &mut TaskRng) -> Self {
         let shape = Shape {
             edge_offset_m: rng.random_range(0.010..0.016),
-            press_m: rng.random_range(-0.004..-0.001),
+            press_m: rng.random_range(0.001..0.003),
             tip_start_m: [rng.random_range(0.07..0.08), rng.random_range(0.16..0.17)],
             tip_end_m: [rng.random_range(0.11..0.12), rng.random_range(0.10..0.11)],
             curl_end_deg: rng.random_range(65.0..75.0),
@@ -109,31 +125,31 @@ impl BoxFlipDemo {
             approach_secs: rng.random_range(1.4..1.9),
             descend_secs: rng.random_range(0.6..0.8),
             rate_degps: rng.random_range(25.0..32.0),
-            lead_deg: rng.random_range(30.0..38.0),
+            lead_deg: rng.random_range(40.0..50.0),
             release_deg: rng.random_range(68.0..72.0),
-            flip_timeout_secs: 6.0,
+            flip_timeout_secs: 7.0,
+            grip_n: rng.random_range(1.6..2.4),
         };
-        let mut shape = shape;
-        let mut timing = timing;
-        let ev = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
-        if let Some(v) = ev("BOX_PRESS") { shape.press_m = v; }
-        if let Some(v) = ev("BOX_LEAD") { timing.lead_deg = v; }
-        if let Some(v) = ev("BOX_DX") { shape.edge_offset_m = v; }
-        if let Some(v) = ev("BOX_T0X") { shape.tip_start_m[0] = v; }
-        if let Some(v) = ev("BOX_T0Z") { shape.tip_start_m[1] = v; }
-        if let Some(v) = ev("BOX_T1X") { shape.tip_end_m[0] = v; }
-        if let Some(v) = ev("BOX_T1Z") { shape.tip_end_m[1] = v; }
-        if let Some(v) = ev("BOX_PITCH") { shape.pitch_end_rad = v; }
-        let keys = plan.as_ref().and_then(|_| KeyTable::solve(env, &shape));
+        let keys = plan.as_ref().and_then(|_| {
+            KeyTable::solve(
+                env,
+                &Shape {
+                    press_m: 0.0,
+                    ..shape
+                },
+            )
+        });
         let start = Target::hold(env.robot(), env.sim());
         Self {
             plan,
             keys,
             timing,
+            shape,
             phase: Phase::Approach,
             phase_start_secs: env.sim().time_secs(),
             phase_from: start.clone(),
             theta_cmd_deg: 0.0,
+            lift_m: 0.0,
             last: start.clone(),
             start,
         }
@@ -150,9 +166,32 @@ impl BoxFlipDemo {
         self.phase_from = from.clone();
     }
 
+    /// The palm shift (heading frame) that puts the middle fingertip's target, planned for
+    /// the commanded flip angle, `press_m` inside the top face where the box actually is
+    /// (at `theta_deg`): the lead then drags the pads along the face instead of pushing them
+    /// into it.
+    fn press_shift(&self, theta_deg: f64) -> Vector3<f64> {
+        let cmd = self.theta_cmd_deg.to_radians();
+        let tip = contact_point(cmd, self.shape.edge_offset_m, 0.0);
+        let n_act = face_normal(theta_deg.to_radians());
+        let depth = 2.0 * BOX_HALF_WIDTH_M - n_act.dot(&tip);
+        n_act * (depth - self.shape.press_m + self.lift_m)
+    }
+
+    /// Admittance on the grip: raises the palm (along the face normal) while the fingers
+    /// push into the face harder than `grip_n`, lowers it while they push less.
+    fn regulate_grip(&mut self, env: &RobotSim, plan: &FlipPlan, theta_deg: f64) {
+        let f = plan.heading.rotation().inverse() * robot_force_on_box(env, plan);
+        let push_n = -f.dot(&face_normal(theta_deg.to_radians()));
+        let err = push_n - self.timing.grip_n;
+        self.lift_m = (self.lift_m + GRIP_GAIN_M_PER_N * err).clamp(-0.015, 0.03);
+    }
+
     /// The box's flip angle: its long axis's elevation above the table, deg.
     fn theta_deg(env: &RobotSim, plan: &FlipPlan) -> f64 {
-        let axis = body_rotation(env.sim(), plan.flip_box.body).column(2).into_owned();
+        let axis = body_rotation(env.sim(), plan.flip_box.body)
+            .column(2)
+            .into_owned();
         axis.z.abs().clamp(0.0, 1.0).asin().to_degrees()
     }
 
@@ -182,15 +221,20 @@ impl BoxFlipDemo {
             }
             Phase::Flip => {
                 let step = t.rate_degps * 0.2;
-                self.theta_cmd_deg = (self.theta_cmd_deg + step).min(theta + t.lead_deg).min(KEY_MAX_DEG);
-                let target = h.target(&key_at(&keys.press, self.theta_cmd_deg), Vector3::zeros());
+                self.theta_cmd_deg = (self.theta_cmd_deg + step)
+                    .min(theta + t.lead_deg)
+                    .min(KEY_MAX_DEG);
+                self.regulate_grip(env, plan, theta);
+                let shift = self.press_shift(theta);
+                let target = h.target(&key_at(&keys.press, self.theta_cmd_deg), shift);
                 if theta >= t.release_deg || elapsed >= t.flip_timeout_secs {
                     self.enter(Phase::Release, now, &target);
                 }
                 target
             }
             Phase::Release => {
-                let back = face_normal(self.theta_cmd_deg.to_radians()) * 0.01 + Vector3::new(-0.02, 0.0, 0.0);
+                let back = face_normal(self.theta_cmd_deg.to_radians()) * 0.01
+                    + Vector3::new(-0.02, 0.0, 0.0);
                 let goal = h.target(&key_at(&keys.clear, self.theta_cmd_deg), back);
                 let target = lerp_target(&self.phase_from, &goal, ramp(0.4));
                 if elapsed >= 0.4 {
@@ -199,10 +243,11 @@ impl BoxFlipDemo {
                 target
             }
             Phase::Retreat => {
+                // Up and back to well above the standing box, opening the hand on the way.
                 let mut hand = self.start.hand_qpos.clone();
                 spare_fingers(&mut hand);
                 let key = Key {
-                    ee_pos: Vector3::new(-0.2, 0.0, 0.25 + BOX_HALF_LENGTH_M),
+                    ee_pos: Vector3::new(-0.16, 0.0, 0.30),
                     ee_quat: palm_quat(0.0),
                     hand_qpos: hand,
                     ik_err_m: 0.0,
@@ -217,6 +262,34 @@ impl BoxFlipDemo {
             Phase::Done => self.last.clone(),
         }
     }
+}
+
+/// Palm lift per newton of excess grip force per policy step, m/N.
+const GRIP_GAIN_M_PER_N: f64 = 0.001;
+
+/// The total contact force on the box from everything but the table, N, world.
+fn robot_force_on_box(env: &RobotSim, plan: &FlipPlan) -> Vector3<f64> {
+    let sim = env.sim();
+    let model = sim.model();
+    let body_of = |g: i32| usize::try_from(g).ok().map(|g| model.geom_bodyid()[g]);
+    let box_body = i32::try_from(plan.flip_box.body.index()).unwrap_or(-1);
+    let mut total = Vector3::zeros();
+    for (i, c) in sim.data().contact().iter().enumerate() {
+        let (b1, b2) = (body_of(c.geom1), body_of(c.geom2));
+        let other = if b1 == Some(box_body) {
+            b2
+        } else if b2 == Some(box_body) {
+            b1
+        } else {
+            continue;
+        };
+        if other == Some(plan.table_body) {
+            continue;
+        }
+        let f = contact_force_world(sim, i);
+        total += if b2 == Some(box_body) { f } else { -f };
+    }
+    total
 }
 
 /// Smoothstep 3s² − 2s³.
@@ -239,8 +312,16 @@ fn key_at(table: &[Key], theta_deg: f64) -> Key {
     let s = x - i as f64;
     Key {
         ee_pos: a.ee_pos.lerp(&b.ee_pos, s),
-        ee_quat: a.ee_quat.try_slerp(&b.ee_quat, s, 1e-9).unwrap_or(b.ee_quat),
-        hand_qpos: a.hand_qpos.iter().zip(&b.hand_qpos).map(|(p, q)| p + (q - p) * s).collect(),
+        ee_quat: a
+            .ee_quat
+            .try_slerp(&b.ee_quat, s, 1e-9)
+            .unwrap_or(b.ee_quat),
+        hand_qpos: a
+            .hand_qpos
+            .iter()
+            .zip(&b.hand_qpos)
+            .map(|(p, q)| p + (q - p) * s)
+            .collect(),
         ik_err_m: a.ik_err_m.max(b.ik_err_m),
     }
 }
@@ -258,12 +339,5 @@ impl Demonstrator for BoxFlipDemo {
 
     fn phase(&self) -> &str {
         self.phase.name()
-    }
-}
-
-impl BoxFlipDemo {
-    /// Diagnostics: commanded flip angle, deg, and the plan.
-    pub fn debug_state(&self) -> (f64, Option<FlipPlan>) {
-        (self.theta_cmd_deg, self.plan)
     }
 }

@@ -39,7 +39,7 @@ pub static BOX_FLIP: TaskSpec = TaskSpec {
     name: NAME,
     robot: "ur5e_dg5f",
     scene_file: "box_flip.xml",
-    episode_secs: 14.0,
+    episode_secs: 12.0,
     demo_episodes: 60,
     success_rule: "the 5x5x11 cm box stands on an end: long axis within 15 deg of vertical, \
                    resting on the table, with no robot contact, continuously for 2 s; fails as \
@@ -126,7 +126,11 @@ fn bad(field: &'static str, value: impl std::fmt::Debug, reason: &str) -> TaskEr
 
 fn check_range(field: &'static str, r: [f64; 2], lo: f64, hi: f64) -> Result<(), TaskError> {
     if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] && r[0] >= lo && r[1] <= hi) {
-        return Err(bad(field, r, &format!("must be an ordered range within [{lo}, {hi}]")));
+        return Err(bad(
+            field,
+            r,
+            &format!("must be an ordered range within [{lo}, {hi}]"),
+        ));
     }
     Ok(())
 }
@@ -143,16 +147,32 @@ impl BoxFlipConfig {
         }
         let top = self.topple_tilt_deg;
         if !(top > up && top < 90.0) {
-            return Err(bad("box_flip.topple_tilt_deg", top, "must be in (upright_tilt_deg, 90)"));
+            return Err(bad(
+                "box_flip.topple_tilt_deg",
+                top,
+                "must be in (upright_tilt_deg, 90)",
+            ));
         }
         if !(self.hold_secs > 0.0 && self.hold_secs < BOX_FLIP.episode_secs) {
-            return Err(bad("box_flip.hold_secs", self.hold_secs, "must be in (0, the episode limit)"));
+            return Err(bad(
+                "box_flip.hold_secs",
+                self.hold_secs,
+                "must be in (0, the episode limit)",
+            ));
         }
         if !(self.rest_tolerance_m > 0.0 && self.rest_tolerance_m < BOX_HALF_WIDTH_M) {
-            return Err(bad("box_flip.rest_tolerance_m", self.rest_tolerance_m, "must be in (0, 0.025)"));
+            return Err(bad(
+                "box_flip.rest_tolerance_m",
+                self.rest_tolerance_m,
+                "must be in (0, 0.025)",
+            ));
         }
         if !(self.drop_below_table_m >= 0.0 && self.drop_below_table_m < 0.5) {
-            return Err(bad("box_flip.drop_below_table_m", self.drop_below_table_m, "must be in [0, 0.5)"));
+            return Err(bad(
+                "box_flip.drop_below_table_m",
+                self.drop_below_table_m,
+                "must be in [0, 0.5)",
+            ));
         }
         check_range("box_flip.box_x_m", self.box_x_m, 0.45, 0.75)?;
         check_range("box_flip.box_y_m", self.box_y_m, -0.3, 0.3)?;
@@ -162,13 +182,25 @@ impl BoxFlipConfig {
         }
         let r = &self.robot_init;
         if !r.pos_m.iter().all(|v| (0.0..=0.05).contains(v)) {
-            return Err(bad("box_flip.robot_init.pos_m", r.pos_m, "each must be in [0, 0.05]"));
+            return Err(bad(
+                "box_flip.robot_init.pos_m",
+                r.pos_m,
+                "each must be in [0, 0.05]",
+            ));
         }
         if !(0.0..=0.3).contains(&r.yaw_rad) {
-            return Err(bad("box_flip.robot_init.yaw_rad", r.yaw_rad, "must be in [0, 0.3]"));
+            return Err(bad(
+                "box_flip.robot_init.yaw_rad",
+                r.yaw_rad,
+                "must be in [0, 0.3]",
+            ));
         }
         if !(0.0..=0.1).contains(&r.hand_rad) {
-            return Err(bad("box_flip.robot_init.hand_rad", r.hand_rad, "must be in [0, 0.1]"));
+            return Err(bad(
+                "box_flip.robot_init.hand_rad",
+                r.hand_rad,
+                "must be in [0, 0.1]",
+            ));
         }
         Ok(())
     }
@@ -229,7 +261,9 @@ impl BoxFlip {
     /// `None` before binding.
     pub fn tilt_deg(&self, env: &RobotSim) -> Option<f64> {
         let b = self.bound.as_ref()?;
-        let axis = body_rotation(env.sim(), b.flip_box.body).column(2).into_owned();
+        let axis = body_rotation(env.sim(), b.flip_box.body)
+            .column(2)
+            .into_owned();
         Some(axis.z.abs().clamp(0.0, 1.0).acos().to_degrees())
     }
 
@@ -258,7 +292,8 @@ impl BoxFlip {
         let (Some(tilt), Some(h)) = (self.tilt_deg(env), self.height_above_table_m(env)) else {
             return false;
         };
-        tilt <= self.config.upright_tilt_deg && (h - BOX_HALF_LENGTH_M).abs() <= self.config.rest_tolerance_m
+        tilt <= self.config.upright_tilt_deg
+            && (h - BOX_HALF_LENGTH_M).abs() <= self.config.rest_tolerance_m
     }
 
     fn place_box(&self, env: &mut RobotSim, rng: &mut TaskRng) -> Result<(), TaskError> {
@@ -271,11 +306,18 @@ impl BoxFlip {
         } else {
             0.0
         };
-        let end_flip = if rng.random_bool(0.5) { std::f64::consts::PI } else { 0.0 };
+        let end_flip = if rng.random_bool(0.5) {
+            std::f64::consts::PI
+        } else {
+            0.0
+        };
         let face: u8 = rng.random_range(0..4);
         let quat = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw + end_flip)
             * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2)
-            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f64::from(face) * std::f64::consts::FRAC_PI_2);
+            * UnitQuaternion::from_axis_angle(
+                &Vector3::z_axis(),
+                f64::from(face) * std::f64::consts::FRAC_PI_2,
+            );
         let table_z = body_pos(env.sim(), b.table).z;
         let pos = Vector3::new(x, y, table_z + BOX_HALF_WIDTH_M + 5e-4);
         b.flip_box.set_pose(env.sim_mut(), pos, quat);
@@ -331,7 +373,9 @@ impl Task for BoxFlip {
         }
         let on_its_own = self.standing(env) && !self.episode.touched && !self.robot_touches(env);
         if on_its_own {
-            self.episode.upright_since.get_or_insert(env.sim().time_secs());
+            self.episode
+                .upright_since
+                .get_or_insert(env.sim().time_secs());
         } else {
             self.episode.upright_since = None;
         }
@@ -339,7 +383,8 @@ impl Task for BoxFlip {
     }
 
     fn success(&self, env: &RobotSim) -> bool {
-        self.episode.upright_since.is_some() && self.upright_secs(env) >= self.config.hold_secs - 1e-9
+        self.episode.upright_since.is_some()
+            && self.upright_secs(env) >= self.config.hold_secs - 1e-9
     }
 
     fn failure(&self, env: &RobotSim) -> Option<Failure> {
@@ -350,7 +395,10 @@ impl Task for BoxFlip {
         if p.z < table.z - self.config.drop_below_table_m || dx.abs() > 0.3 || dy.abs() > 0.45 {
             return Some(Failure::new(
                 "dropped",
-                format!("box centre at ({:.3}, {:.3}, {:.3}) m is off the table top", p.x, p.y, p.z),
+                format!(
+                    "box centre at ({:.3}, {:.3}, {:.3}) m is off the table top",
+                    p.x, p.y, p.z
+                ),
             ));
         }
         let tilt = self.tilt_deg(env)?;
@@ -397,7 +445,7 @@ impl Task for BoxFlip {
         let plan = self
             .bound
             .as_ref()
-            .map(|b| FlipPlan::observe(env, b.flip_box, body_pos(env.sim(), b.table).z));
+            .map(|b| FlipPlan::observe(env, b.flip_box, b.table));
         Box::new(BoxFlipDemo::new(env, plan, rng))
     }
 }

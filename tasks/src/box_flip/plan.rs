@@ -110,9 +110,19 @@ impl KeyTable {
         let mut clear = Vec::with_capacity(n);
         for k in 0..n {
             let theta = (k as f64 * KEY_STEP_DEG).to_radians();
-            let p = solve_key(&mut kin, &robot, &arm_q, &guess, shape, theta, shape.press_m);
+            let p = solve_key(
+                &mut kin,
+                &robot,
+                &arm_q,
+                &guess,
+                shape,
+                theta,
+                shape.press_m,
+            );
             guess.clone_from(&p.hand_qpos);
-            clear.push(solve_key(&mut kin, &robot, &arm_q, &guess, shape, theta, -0.025));
+            clear.push(solve_key(
+                &mut kin, &robot, &arm_q, &guess, shape, theta, -0.025,
+            ));
             press.push(p);
         }
         Some(Self { press, clear })
