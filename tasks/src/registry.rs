@@ -6,6 +6,7 @@ use crate::task::{TaskError, TaskSpec};
 pub static TASKS: &[&TaskSpec] = &[
     &crate::egg::EGG,
     // tasks are listed here as they land: box-flip, egg, dish-wipe (UR5e + DG-5F).
+    &crate::box_flip::BOX_FLIP,
 ];
 
 /// The task called `name`.
