@@ -42,8 +42,8 @@ impl CollectMeta {
         let control = env.env().controller().config();
         let image = [camera.height, camera.width, 3];
         let tactile = match robot.tactile_kind {
-            cgp_env::robot::TactileKind::Array => DType::F32,
-            _ => DType::U8,
+            cgp_env::robot::TactileKind::TaxelArray => DType::F32,
+            cgp_env::robot::TactileKind::Digit360 => DType::U8,
         };
         let mut data = vec![
             ArraySpec::new("state", DType::F32, &[robot.state_layout().dim()]).with_chunk_steps(512),

@@ -4,9 +4,9 @@ use crate::task::{TaskError, TaskSpec};
 
 /// Every registered task, in `cgp tasks` order.
 pub static TASKS: &[&TaskSpec] = &[
-    &crate::egg::EGG,
-    // tasks are listed here as they land: box-flip, egg, dish-wipe (UR5e + DG-5F).
+    // UR5e + DG-5F
     &crate::box_flip::BOX_FLIP,
+    &crate::egg::EGG,
 ];
 
 /// The task called `name`.

@@ -331,6 +331,10 @@ impl Task for BoxFlip {
         &BOX_FLIP
     }
 
+    fn config(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).unwrap_or(serde_json::Value::Null)
+    }
+
     fn bind(&mut self, env: &RobotSim) -> Result<(), TaskError> {
         self.config.validate()?;
         let sim = env.sim();

@@ -230,6 +230,10 @@ impl Task for EggTask {
         &EGG
     }
 
+    fn config(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).unwrap_or(serde_json::Value::Null)
+    }
+
     fn bind(&mut self, env: &RobotSim) -> Result<(), TaskError> {
         let sim = env.sim();
         let shell = EggShell::new(sim)?;
