@@ -8,12 +8,14 @@ the episode count and min/mean/max episode length, checks that every data/ array
 episode_ends[-1] rows and every meta/ array one row per episode, and reads every array in
 full (so a missing or corrupt chunk is caught; zarr would otherwise read a missing chunk as
 the fill value, so chunk files are checked for existence too). Exits 1 on any problem.
-Needs: pip install 'zarr>=3,<4'
+Needs zarr 3: scripts/setup.sh installs it into .pydeps (or: pip install 'zarr>=3,<4').
 """
 
 import math
 import os
 import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", ".pydeps"))
 
 import numpy as np
 import zarr

@@ -6,6 +6,9 @@
 #        .mujoco/plugin/*.so            (MuJoCo's first-party plugin libraries)
 #   2. The Debian packages for offscreen EGL rendering on CPU (Mesa). As root they are
 #      installed when missing; otherwise the exact apt-get line is printed.
+#   3. The Python packages of the dataset/checkpoint check scripts (scripts/check_*.py),
+#      pinned, installed with `pip install --target .pydeps` (git-ignored): your Python's
+#      own site-packages are untouched; the scripts add .pydeps to their path.
 # A second run downloads nothing and says so.
 set -euo pipefail
 
@@ -103,7 +106,25 @@ install_egl() {
   fi
 }
 
+# Pinned packages for scripts/check_*.py (and their tests).
+PY_CHECK_PACKAGES=("zarr==3.1.6" "numcodecs==0.16.6" "numpy==2.4.6")
+
+install_python_checks() {
+  local pydeps="$repo/.pydeps" stamp="$repo/.pydeps/.cgp-packages" want="${PY_CHECK_PACKAGES[*]}"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+    say "check-script packages present in .pydeps ($want; nothing downloaded)"
+    return
+  fi
+  say "installing $want into .pydeps for scripts/check_*.py (your Python is untouched)"
+  rm -rf "$pydeps"
+  "$py" -m pip install --quiet --disable-pip-version-check --no-warn-script-location --root-user-action=ignore \
+    --target "$pydeps" "${PY_CHECK_PACKAGES[@]}" \
+    || die "pip install --target .pydeps ${PY_CHECK_PACKAGES[*]} failed (is PyPI reachable?)"
+  echo "$want" > "$stamp"
+}
+
 install_mujoco
 install_egl
+install_python_checks
 command -v cargo >/dev/null || say "cargo not found: install Rust with rustup (https://rustup.rs), toolchain >= 1.95"
 say "done"

@@ -7,8 +7,12 @@ mod common;
 
 use std::process::Command;
 
+/// The repo-local packages that scripts/setup.sh installs for the check scripts.
+const PYDEPS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../.pydeps");
+
 fn python_has_zarr() -> bool {
     Command::new("python3")
+        .env("PYTHONPATH", PYDEPS)
         .args([
             "-c",
             "import zarr, sys; sys.exit(0 if int(zarr.__version__.split('.')[0]) >= 3 else 1)",
@@ -29,6 +33,10 @@ fn run_check(path: &std::path::Path) -> std::process::Output {
 #[test]
 fn python_zarr_reads_the_dataset() {
     if !python_has_zarr() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must run this check: scripts/setup.sh installs zarr into .pydeps"
+        );
         eprintln!("skipped: python3 with zarr>=3 not found (pip install 'zarr>=3,<4')");
         return;
     }
