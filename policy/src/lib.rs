@@ -6,4 +6,5 @@
 pub mod backend;
 pub mod diffusion;
 pub mod normalizer;
+pub mod residual;
 pub mod unet;
