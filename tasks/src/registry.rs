@@ -7,6 +7,8 @@ pub static TASKS: &[&TaskSpec] = &[
     // UR5e + DG-5F
     &crate::box_flip::BOX_FLIP,
     &crate::egg::EGG,
+    // Panda + Allegro
+    &crate::box_flip::BOX_FLIP_ALLEGRO,
 ];
 
 /// The task called `name`.

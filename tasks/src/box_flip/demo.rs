@@ -1,7 +1,8 @@
-//! The scripted demonstrator of `box-flip`: a finger-driven pivot.
+//! The scripted demonstrator of the box flip (every robot): a finger-driven pivot.
 //!
-//! The palm comes down behind the lying box with the thumb and little finger out of the
-//! way; the index, middle and ring fingertips land on the top face next to its near end and
+//! The palm comes down behind the lying box with the spare fingers parked out of the way
+//! (the robot's [`FlipHand`]); the pressing fingertips (index, middle and ring on the
+//! DG-5F, index and middle on the Allegro) land on the top face next to its near end and
 //! press into it. Then the fingers curl: their pads drag the top face back towards the palm
 //! by friction, so the box pivots about its near bottom edge on the table and its far end
 //! rises. The flip angle commanded leads the measured one by a bounded amount (closed loop
@@ -23,9 +24,9 @@ use rand::RngExt;
 
 use super::BOX_HALF_WIDTH_M;
 use super::plan::{
-    Heading, KEY_MAX_DEG, KEY_STEP_DEG, Key, KeyTable, Shape, contact_point, face_normal,
-    palm_quat, spare_fingers,
+    Heading, KEY_MAX_DEG, KEY_STEP_DEG, Key, KeyTable, Shape, contact_point, face_normal, palm_quat,
 };
+use super::robots::{FlipHand, Range};
 use crate::demonstrator::{Demonstrator, lerp_target};
 use crate::objects::{FreeBody, body_rotation};
 use crate::seeding::TaskRng;
@@ -96,6 +97,7 @@ impl Phase {
 /// The box-flip demonstrator (see the module doc).
 #[derive(Debug, Clone)]
 pub struct BoxFlipDemo {
+    hand: &'static FlipHand,
     plan: Option<FlipPlan>,
     keys: Option<KeyTable>,
     timing: Timing,
@@ -110,16 +112,22 @@ pub struct BoxFlipDemo {
 }
 
 impl BoxFlipDemo {
-    /// A demonstration of the episode in `env`, varied by `rng`. Without a plan (an unbound
-    /// task) it holds the robot still.
-    pub fn new(env: &RobotSim, plan: Option<FlipPlan>, rng: &mut TaskRng) -> Self {
+    /// A demonstration by `hand` of the episode in `env`, varied by `rng`. Without a plan
+    /// (an unbound task) it holds the robot still.
+    pub fn new(
+        env: &RobotSim,
+        hand: &'static FlipHand,
+        plan: Option<FlipPlan>,
+        rng: &mut TaskRng,
+    ) -> Self {
+        let mut draw = |r: Range| rng.random_range(r[0]..r[1]);
         let shape = Shape {
-            edge_offset_m: rng.random_range(0.010..0.016),
-            press_m: rng.random_range(0.001..0.003),
-            tip_start_m: [rng.random_range(0.07..0.08), rng.random_range(0.16..0.17)],
-            tip_end_m: [rng.random_range(0.11..0.12), rng.random_range(0.10..0.11)],
-            curl_end_deg: rng.random_range(65.0..75.0),
-            pitch_end_rad: rng.random_range(0.05..0.15),
+            edge_offset_m: draw([0.010, 0.016]),
+            press_m: draw([0.001, 0.003]),
+            tip_start_m: hand.tip_start_m.map(&mut draw),
+            tip_end_m: hand.tip_end_m.map(&mut draw),
+            curl_end_deg: draw(hand.curl_end_deg),
+            pitch_end_rad: draw(hand.pitch_end_rad),
         };
         let timing = Timing {
             approach_secs: rng.random_range(1.4..1.9),
@@ -133,6 +141,7 @@ impl BoxFlipDemo {
         let keys = plan.as_ref().and_then(|_| {
             KeyTable::solve(
                 env,
+                hand,
                 &Shape {
                     press_m: 0.0,
                     ..shape
@@ -141,6 +150,7 @@ impl BoxFlipDemo {
         });
         let start = Target::hold(env.robot(), env.sim());
         Self {
+            hand,
             plan,
             keys,
             timing,
@@ -245,9 +255,9 @@ impl BoxFlipDemo {
             Phase::Retreat => {
                 // Up and back to well above the standing box, opening the hand on the way.
                 let mut hand = self.start.hand_qpos.clone();
-                spare_fingers(&mut hand);
+                self.hand.park(&mut hand);
                 let key = Key {
-                    ee_pos: Vector3::new(-0.16, 0.0, 0.30),
+                    ee_pos: Vector3::from(self.hand.retreat_m),
                     ee_quat: palm_quat(0.0),
                     hand_qpos: hand,
                     ik_err_m: 0.0,

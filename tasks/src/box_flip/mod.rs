@@ -1,6 +1,9 @@
-//! The `box-flip` task (UR5e + DG-5F): a 5 × 5 × 11 cm box lies on one of its long faces
-//! on the table; the hand must stand it upright on one of its ends by finger
-//! reconfiguration, let go, and leave it standing on its own.
+//! The box flip: a 5 × 5 × 11 cm box lies on one of its long faces on the table; the hand
+//! must stand it upright on one of its ends by finger reconfiguration, let go, and leave it
+//! standing on its own. Registered twice, on the same task logic: `box-flip` (UR5e +
+//! DG-5F) and `box-flip-allegro` (Panda + Allegro); what differs per robot (scene, root
+//! body, randomisation ranges, pressing fingers, finger shapes, parked joints) is one
+//! [`FlipRobot`] entry in [`robots`].
 //!
 //! **Success**: the box's long axis is within [`BoxFlipConfig::upright_tilt_deg`] of
 //! vertical, it rests on the table, and no robot geom has touched it, continuously for
@@ -10,13 +13,14 @@
 //! [`BoxFlipConfig::topple_tilt_deg`]), `dropped` (off the table or below its top); an
 //! episode that ends with the box still lying times out with a "not upright" shortfall.
 
+mod config;
 mod demo;
 pub mod plan;
+pub mod robots;
 
 use cgp_env::{BodyId, RobotSim};
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::RngExt;
-use serde::{Deserialize, Serialize};
 
 use crate::demonstrator::Demonstrator;
 use crate::objects::{FreeBody, body_pos, body_rotation, subtree, touching};
@@ -24,186 +28,59 @@ use crate::robot_init::{RobotInit, randomize_robot};
 use crate::seeding::TaskRng;
 use crate::task::{Failure, Task, TaskError, TaskSpec};
 
+pub use config::{BoxFlipConfig, RobotInitConfig};
 pub use demo::{BoxFlipDemo, FlipPlan};
-
-/// The task's registry name.
-const NAME: &str = "box-flip";
+pub use robots::{FlipHand, FlipRobot, PANDA_ALLEGRO, UR5E_DG5F};
 
 /// Half-sizes of the flip box (`assets/objects/flip_box.xml`): short axes, long axis, m.
+/// Both robots flip the same box.
 pub const BOX_HALF_WIDTH_M: f64 = 0.025;
 /// Half-length of the flip box along its long (body z) axis, m.
 pub const BOX_HALF_LENGTH_M: f64 = 0.055;
 
-/// The `box-flip` task.
+/// The success rule, the same for every robot.
+const SUCCESS_RULE: &str = "the 5x5x11 cm box stands on an end: long axis within 15 deg of \
+                            vertical, resting on the table, with no robot contact, \
+                            continuously for 2 s; fails as `toppled` if it was upright and \
+                            then tilts past 45 deg, `dropped` if it leaves the table top";
+
+/// The `box-flip` task (UR5e + DG-5F).
 pub static BOX_FLIP: TaskSpec = TaskSpec {
-    name: NAME,
+    name: "box-flip",
     robot: "ur5e_dg5f",
     scene_file: "box_flip.xml",
     episode_secs: 12.0,
     demo_episodes: 60,
-    success_rule: "the 5x5x11 cm box stands on an end: long axis within 15 deg of vertical, \
-                   resting on the table, with no robot contact, continuously for 2 s; fails as \
-                   `toppled` if it was upright and then tilts past 45 deg, `dropped` if it leaves \
-                   the table top",
+    success_rule: SUCCESS_RULE,
     randomization: "robot: end-effector +-3 cm (x, y), +-2 cm (z), +-0.15 rad yaw around home, \
                     hand joints +-0.05 rad; box lying on a long face (one of 4, uniform), centre \
                     x in [0.54, 0.62] m, y in [-0.08, 0.08] m, long axis yaw uniform in \
                     [-0.6, 0.6] rad from the robot's forward axis, either end forward",
-    make: make_task,
+    make: make_ur5e_dg5f,
 };
 
-fn make_task() -> Box<dyn Task> {
-    Box::new(BoxFlip::new(BoxFlipConfig::default()))
+/// The `box-flip-allegro` task (Panda + Allegro with Digit360 fingertips).
+pub static BOX_FLIP_ALLEGRO: TaskSpec = TaskSpec {
+    name: "box-flip-allegro",
+    robot: "panda_allegro",
+    scene_file: "box_flip_allegro.xml",
+    // demonstrations end after 8.6..10.0 s (mean 9.1 s over seeds 0..100): 1 s of slack
+    episode_secs: 11.0,
+    demo_episodes: 90,
+    success_rule: SUCCESS_RULE,
+    randomization: "robot: end-effector +-3 cm (x, y), +-2 cm (z), +-0.15 rad yaw around home \
+                    (0.50, 0.20, 1.0), hand joints +-0.05 rad; box lying on a long face (one of \
+                    4, uniform), centre x in [0.62, 0.68] m, y in [0.12, 0.28] m, long axis yaw \
+                    uniform in [-0.5, 0.5] rad from the robot's forward axis, either end forward",
+    make: make_panda_allegro,
+};
+
+fn make_ur5e_dg5f() -> Box<dyn Task> {
+    Box::new(BoxFlip::new(&UR5E_DG5F, (UR5E_DG5F.defaults)()))
 }
 
-/// The settings of [`BoxFlip`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct BoxFlipConfig {
-    /// Largest tilt of the long axis from vertical that counts as upright, deg (15: the
-    /// issue's rule; a free-standing box rests at ~0 deg).
-    pub upright_tilt_deg: f64,
-    /// Tilt past which a box that has been upright counts as toppled, deg (45: beyond its
-    /// 24.4 deg tipping angle, so it cannot come back by itself, and well short of lying).
-    pub topple_tilt_deg: f64,
-    /// How long it must stand on its own, s (2: the issue).
-    pub hold_secs: f64,
-    /// Largest gap between the standing box's centre height and half its length above the
-    /// table that still counts as resting on the table, m (0.01: a few mm of contact
-    /// penetration and rocking, but not lifted).
-    pub rest_tolerance_m: f64,
-    /// Box centre this far below the table top counts as dropped, m (0.03: the box's centre
-    /// is at least 2.5 cm above the top while on it).
-    pub drop_below_table_m: f64,
-    /// Box centre x range, m (world; the table spans 0.25..0.85; the hand hooks the near end
-    /// from behind, so the box sits ahead of the home palm at x = 0.45).
-    pub box_x_m: [f64; 2],
-    /// Box centre y range, m.
-    pub box_y_m: [f64; 2],
-    /// Largest yaw of the long axis from world x, rad (either end forward as well).
-    pub box_yaw_rad: f64,
-    /// The robot's initial-state ranges around home.
-    pub robot_init: RobotInitConfig,
-}
-
-/// Serializable ranges of the initial robot state (see [`RobotInit`]).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct RobotInitConfig {
-    /// Largest end-effector offset per axis, m.
-    pub pos_m: [f64; 3],
-    /// Largest yaw offset, rad.
-    pub yaw_rad: f64,
-    /// Largest hand-joint offset, rad.
-    pub hand_rad: f64,
-}
-
-impl Default for BoxFlipConfig {
-    fn default() -> Self {
-        Self {
-            upright_tilt_deg: 15.0,
-            topple_tilt_deg: 45.0,
-            hold_secs: 2.0,
-            rest_tolerance_m: 0.01,
-            drop_below_table_m: 0.03,
-            box_x_m: [0.54, 0.62],
-            box_y_m: [-0.08, 0.08],
-            box_yaw_rad: 0.6,
-            robot_init: RobotInitConfig {
-                pos_m: [0.03, 0.03, 0.02],
-                yaw_rad: 0.15,
-                hand_rad: 0.05,
-            },
-        }
-    }
-}
-
-fn bad(field: &'static str, value: impl std::fmt::Debug, reason: &str) -> TaskError {
-    TaskError::BadSetting {
-        field,
-        value: format!("{value:?}"),
-        reason: reason.to_owned(),
-    }
-}
-
-fn check_range(field: &'static str, r: [f64; 2], lo: f64, hi: f64) -> Result<(), TaskError> {
-    if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] && r[0] >= lo && r[1] <= hi) {
-        return Err(bad(
-            field,
-            r,
-            &format!("must be an ordered range within [{lo}, {hi}]"),
-        ));
-    }
-    Ok(())
-}
-
-impl BoxFlipConfig {
-    /// Checks every setting.
-    ///
-    /// # Errors
-    /// [`TaskError::BadSetting`] naming the first bad field.
-    pub fn validate(&self) -> Result<(), TaskError> {
-        let up = self.upright_tilt_deg;
-        if !(up > 0.0 && up < 45.0) {
-            return Err(bad("box_flip.upright_tilt_deg", up, "must be in (0, 45)"));
-        }
-        let top = self.topple_tilt_deg;
-        if !(top > up && top < 90.0) {
-            return Err(bad(
-                "box_flip.topple_tilt_deg",
-                top,
-                "must be in (upright_tilt_deg, 90)",
-            ));
-        }
-        if !(self.hold_secs > 0.0 && self.hold_secs < BOX_FLIP.episode_secs) {
-            return Err(bad(
-                "box_flip.hold_secs",
-                self.hold_secs,
-                "must be in (0, the episode limit)",
-            ));
-        }
-        if !(self.rest_tolerance_m > 0.0 && self.rest_tolerance_m < BOX_HALF_WIDTH_M) {
-            return Err(bad(
-                "box_flip.rest_tolerance_m",
-                self.rest_tolerance_m,
-                "must be in (0, 0.025)",
-            ));
-        }
-        if !(self.drop_below_table_m >= 0.0 && self.drop_below_table_m < 0.5) {
-            return Err(bad(
-                "box_flip.drop_below_table_m",
-                self.drop_below_table_m,
-                "must be in [0, 0.5)",
-            ));
-        }
-        check_range("box_flip.box_x_m", self.box_x_m, 0.45, 0.75)?;
-        check_range("box_flip.box_y_m", self.box_y_m, -0.3, 0.3)?;
-        let yaw = self.box_yaw_rad;
-        if !(0.0..=std::f64::consts::FRAC_PI_2).contains(&yaw) {
-            return Err(bad("box_flip.box_yaw_rad", yaw, "must be in [0, pi/2]"));
-        }
-        let r = &self.robot_init;
-        if !r.pos_m.iter().all(|v| (0.0..=0.05).contains(v)) {
-            return Err(bad(
-                "box_flip.robot_init.pos_m",
-                r.pos_m,
-                "each must be in [0, 0.05]",
-            ));
-        }
-        if !(0.0..=0.3).contains(&r.yaw_rad) {
-            return Err(bad(
-                "box_flip.robot_init.yaw_rad",
-                r.yaw_rad,
-                "must be in [0, 0.3]",
-            ));
-        }
-        if !(0.0..=0.1).contains(&r.hand_rad) {
-            return Err(bad(
-                "box_flip.robot_init.hand_rad",
-                r.hand_rad,
-                "must be in [0, 0.1]",
-            ));
-        }
-        Ok(())
-    }
+fn make_panda_allegro() -> Box<dyn Task> {
+    Box::new(BoxFlip::new(&PANDA_ALLEGRO, (PANDA_ALLEGRO.defaults)()))
 }
 
 /// Names resolved at bind time.
@@ -227,22 +104,29 @@ struct Episode {
     min_tilt_deg: f64,
 }
 
-/// The `box-flip` task.
+/// The box flip on one robot.
 #[derive(Debug, Clone)]
 pub struct BoxFlip {
+    robot: &'static FlipRobot,
     config: BoxFlipConfig,
     bound: Option<Bound>,
     episode: Episode,
 }
 
 impl BoxFlip {
-    /// A task with `config` (validated when bound).
-    pub fn new(config: BoxFlipConfig) -> Self {
+    /// The task on `robot` with `config` (validated when bound).
+    pub fn new(robot: &'static FlipRobot, config: BoxFlipConfig) -> Self {
         Self {
+            robot,
             config,
             bound: None,
             episode: Episode::default(),
         }
+    }
+
+    /// The robot this flip runs on.
+    pub fn robot(&self) -> &'static FlipRobot {
+        self.robot
     }
 
     /// The settings.
@@ -252,7 +136,7 @@ impl BoxFlip {
 
     fn bound(&self) -> Result<&Bound, TaskError> {
         self.bound.as_ref().ok_or_else(|| TaskError::Reset {
-            task: NAME,
+            task: self.robot.spec.name,
             reason: "the task was not bound to a scene".to_owned(),
         })
     }
@@ -328,7 +212,7 @@ impl BoxFlip {
 
 impl Task for BoxFlip {
     fn spec(&self) -> &'static TaskSpec {
-        &BOX_FLIP
+        self.robot.spec
     }
 
     fn config(&self) -> serde_json::Value {
@@ -336,9 +220,10 @@ impl Task for BoxFlip {
     }
 
     fn bind(&mut self, env: &RobotSim) -> Result<(), TaskError> {
-        self.config.validate()?;
+        self.config
+            .validate_for_episode(self.robot.spec.episode_secs)?;
         let sim = env.sim();
-        let root = sim.body_id("ur5e_base")?;
+        let root = sim.body_id(self.robot.base_body)?;
         self.bound = Some(Bound {
             flip_box: FreeBody::new(sim, "flip_box")?,
             table: sim.body_id("table")?,
@@ -354,7 +239,7 @@ impl Task for BoxFlip {
             yaw_rad: r.yaw_rad,
             hand_rad: r.hand_rad,
         };
-        randomize_robot(env, &init, rng, NAME)?;
+        randomize_robot(env, &init, rng, self.robot.spec.name)?;
         self.place_box(env, rng)?;
         self.episode = Episode {
             min_tilt_deg: 90.0,
@@ -450,6 +335,6 @@ impl Task for BoxFlip {
             .bound
             .as_ref()
             .map(|b| FlipPlan::observe(env, b.flip_box, b.table));
-        Box::new(BoxFlipDemo::new(env, plan, rng))
+        Box::new(BoxFlipDemo::new(env, &self.robot.hand, plan, rng))
     }
 }

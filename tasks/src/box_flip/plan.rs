@@ -1,7 +1,7 @@
 //! The geometry of the flip, worked out once per episode: for each flip angle θ (0 lying,
-//! 90° standing) where the index, middle and ring fingertips must touch the box's top face
-//! (which turns towards the palm as the box pivots about its near bottom edge), and the
-//! hand joints (fingertip IK) and palm pose that put them there.
+//! 90° standing) where the pressing fingertips (the robot's [`FlipHand::press`]) must touch
+//! the box's top face (which turns towards the palm as the box pivots about its near bottom
+//! edge), and the hand joints (fingertip IK) and palm pose that put them there.
 //!
 //! Frames: the *heading frame* has its origin on the near bottom edge of the lying box (the
 //! pivot), x along the box's long axis away from the robot, z up. The fingers curl as θ
@@ -12,6 +12,7 @@ use cgp_env::RobotSim;
 use cgp_env::kinematics::{IkConfig, Kinematics};
 use nalgebra::{UnitQuaternion, Vector3};
 
+use super::robots::FlipHand;
 use super::{BOX_HALF_LENGTH_M, BOX_HALF_WIDTH_M};
 use cgp_env::control::Target;
 
@@ -20,11 +21,6 @@ pub const KEY_STEP_DEG: f64 = 5.0;
 /// Largest flip angle in the key table, deg.
 pub const KEY_MAX_DEG: f64 = 90.0;
 
-/// Lateral offsets of the index, middle and ring fingertips from the box's centre line, m.
-const FINGER_Y_M: [f64; 3] = [0.016, 0.0, -0.016];
-/// Fingertip sites used (index, middle, ring) in the robot's fingertip order.
-const FINGERS: [usize; 3] = [1, 2, 3];
-
 /// Per-episode shape parameters (drawn by the demonstrator).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shape {
@@ -32,7 +28,8 @@ pub struct Shape {
     pub edge_offset_m: f64,
     /// How far the fingertip targets sit inside the face (grip), m.
     pub press_m: f64,
-    /// Middle fingertip in the palm frame at θ = 0: (below the palm, ahead of it), m.
+    /// Nominal fingertip (palm centre plane) in the palm frame at θ = 0: (below the palm,
+    /// ahead of it), m.
     pub tip_start_m: [f64; 2],
     /// The same at the end of the curl, m.
     pub tip_end_m: [f64; 2],
@@ -76,17 +73,6 @@ pub fn contact_point(theta: f64, edge_offset_m: f64, y: f64) -> Vector3<f64> {
     Vector3::new(edge_offset_m * c - h * s, y, edge_offset_m * s + h * c)
 }
 
-/// The hand joints of the fingers not used for the flip: thumb straight out sideways in
-/// the palm plane, little finger unfolded and nearly straight, so neither reaches below the
-/// pressing fingertips.
-pub fn spare_fingers(hand: &mut [f64]) {
-    if hand.len() < 20 {
-        return;
-    }
-    hand[0..4].copy_from_slice(&[0.0, -0.05, 0.0, 0.0]);
-    hand[16..20].copy_from_slice(&[0.05, 0.0, 0.1, 0.1]);
-}
-
 /// Palm orientation (heading frame) with the fingers pitched down by `pitch` rad.
 pub fn palm_quat(pitch: f64) -> UnitQuaternion<f64> {
     UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2 + pitch)
@@ -97,74 +83,78 @@ fn lerp2(a: [f64; 2], b: [f64; 2], s: f64) -> [f64; 2] {
 }
 
 impl KeyTable {
-    /// Solves every key for `shape`, starting the fingertip IK from the robot's current
-    /// configuration in `env` (the scratch copy is dropped afterwards).
-    pub fn solve(env: &RobotSim, shape: &Shape) -> Option<Self> {
+    /// Solves every key of `hand` for `shape`, starting the fingertip IK from the robot's
+    /// current configuration in `env` (the scratch copy is dropped afterwards).
+    pub fn solve(env: &RobotSim, hand: &FlipHand, shape: &Shape) -> Option<Self> {
         let robot = env.robot().clone();
         let mut kin = Kinematics::new(env.sim(), &robot).ok()?;
         let arm_q = robot.arm.qpos(env.sim());
         let mut guess = robot.home_hand().to_vec();
-        spare_fingers(&mut guess);
+        hand.park(&mut guess);
+        let mut ctx = KeyContext {
+            kin: &mut kin,
+            robot: &robot,
+            hand,
+            arm_q: &arm_q,
+            shape,
+        };
         let n = (KEY_MAX_DEG / KEY_STEP_DEG).round() as usize + 1;
         let mut press = Vec::with_capacity(n);
         let mut clear = Vec::with_capacity(n);
         for k in 0..n {
             let theta = (k as f64 * KEY_STEP_DEG).to_radians();
-            let p = solve_key(
-                &mut kin,
-                &robot,
-                &arm_q,
-                &guess,
-                shape,
-                theta,
-                shape.press_m,
-            );
+            let p = ctx.solve_key(&guess, theta, shape.press_m);
             guess.clone_from(&p.hand_qpos);
-            clear.push(solve_key(
-                &mut kin, &robot, &arm_q, &guess, shape, theta, -0.025,
-            ));
+            clear.push(ctx.solve_key(&guess, theta, -0.025));
             press.push(p);
         }
         Some(Self { press, clear })
     }
 }
 
-fn solve_key(
-    kin: &mut Kinematics,
-    robot: &cgp_env::robot::Robot,
-    arm_q: &[f64],
-    guess: &[f64],
-    shape: &Shape,
-    theta: f64,
-    depth_m: f64,
-) -> Key {
-    let s = (theta.to_degrees() / shape.curl_end_deg).clamp(0.0, 1.0);
-    let tip = lerp2(shape.tip_start_m, shape.tip_end_m, s);
-    let ee_quat = palm_quat(shape.pitch_end_rad * s);
-    let mid = contact_point(theta, shape.edge_offset_m, 0.0);
-    let ee_pos = mid - ee_quat * Vector3::new(tip[0], 0.0, tip[1]);
-    let (p0, q0) = kin.ee_pose(arm_q, guess);
-    let inward = -face_normal(theta) * depth_m;
-    let mut targets = vec![None; robot.fingertips.len()];
-    for (f, y) in FINGERS.iter().zip(FINGER_Y_M) {
-        let c = contact_point(theta, shape.edge_offset_m, y) + inward;
-        let in_ee = ee_quat.inverse() * (c - ee_pos);
-        if let Some(t) = targets.get_mut(*f) {
-            *t = Some(p0 + q0 * in_ee);
+/// What every key of one table is solved with.
+struct KeyContext<'a> {
+    kin: &'a mut Kinematics,
+    robot: &'a cgp_env::robot::Robot,
+    hand: &'a FlipHand,
+    arm_q: &'a [f64],
+    shape: &'a Shape,
+}
+
+impl KeyContext<'_> {
+    /// The key at flip angle `theta` (rad) with the pads `depth_m` inside the face.
+    fn solve_key(&mut self, guess: &[f64], theta: f64, depth_m: f64) -> Key {
+        let shape = self.shape;
+        let s = (theta.to_degrees() / shape.curl_end_deg).clamp(0.0, 1.0);
+        let tip = lerp2(shape.tip_start_m, shape.tip_end_m, s);
+        let ee_quat = palm_quat(shape.pitch_end_rad * s);
+        let mid = contact_point(theta, shape.edge_offset_m, self.hand.palm_y_m);
+        let ee_pos = mid - ee_quat * Vector3::new(tip[0], 0.0, tip[1]);
+        let (p0, q0) = self.kin.ee_pose(self.arm_q, guess);
+        let out = face_normal(theta) * (self.hand.pad_offset_m - depth_m);
+        let mut targets = vec![None; self.robot.fingertips.len()];
+        for &(f, y) in self.hand.press {
+            let c = contact_point(theta, shape.edge_offset_m, y) + out;
+            let in_ee = ee_quat.inverse() * (c - ee_pos);
+            if let Some(t) = targets.get_mut(f) {
+                *t = Some(p0 + q0 * in_ee);
+            }
         }
-    }
-    let config = IkConfig {
-        max_iters: 200,
-        ..IkConfig::default()
-    };
-    let sol = kin.solve_fingertips(arm_q, guess, &targets, &config);
-    let mut hand_qpos = sol.q;
-    spare_fingers(&mut hand_qpos);
-    Key {
-        ee_pos,
-        ee_quat,
-        hand_qpos,
-        ik_err_m: sol.pos_err_m,
+        let config = IkConfig {
+            max_iters: 200,
+            ..IkConfig::default()
+        };
+        let sol = self
+            .kin
+            .solve_fingertips(self.arm_q, guess, &targets, &config);
+        let mut hand_qpos = sol.q;
+        self.hand.park(&mut hand_qpos);
+        Key {
+            ee_pos,
+            ee_quat,
+            hand_qpos,
+            ik_err_m: sol.pos_err_m,
+        }
     }
 }
 
