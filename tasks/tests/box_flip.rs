@@ -1,17 +1,71 @@
-//! Tests of the `box-flip` task: the success rule and each failure mode on constructed
-//! states, the initial-state randomisation (ranges, seeding), the settings' validation,
-//! and the scripted demonstrator on a few verified seeds.
+//! Tests of the box flip on both robots (`box-flip`: UR5e + DG-5F, `box-flip-allegro`:
+//! Panda + Allegro), one table-driven set: the success rule and each failure mode on
+//! constructed states, the initial-state randomisation (ranges, seeding), the settings'
+//! validation, and the scripted demonstrator on a few verified seeds. Each test body is
+//! written once and instantiated per robot by `box_flip_tests!`.
 
 use cgp_env::control::Target;
-use cgp_tasks::box_flip::{BOX_HALF_LENGTH_M, BOX_HALF_WIDTH_M, BoxFlip, BoxFlipConfig};
+use cgp_tasks::box_flip::{
+    BOX_HALF_LENGTH_M, BOX_HALF_WIDTH_M, BoxFlip, BoxFlipConfig, FlipRobot, PANDA_ALLEGRO,
+    UR5E_DG5F,
+};
 use cgp_tasks::objects::FreeBody;
 use cgp_tasks::{Status, TaskEnv, TaskEnvOptions, TaskError, episode_seed, rollout_demo};
 use nalgebra::{UnitQuaternion, Vector3};
 
 const TABLE_Z: f64 = 0.75;
 
-fn env() -> TaskEnv {
-    TaskEnv::new("box-flip", &TaskEnvOptions::default()).expect("box-flip builds")
+/// One robot's row of the table.
+struct Case {
+    /// The robot entry (its task, default settings).
+    robot: &'static FlipRobot,
+    /// A free spot on the table, away from the hand at home, for constructed states (x, y).
+    spot_m: [f64; 2],
+    /// The middle finger's index among the robot's fingertip sites.
+    middle_tip: usize,
+    /// Seed indices (seed 0) on which the demonstrator was verified to succeed.
+    demo_seeds: [u64; 3],
+}
+
+const UR5E: Case = Case {
+    robot: &UR5E_DG5F,
+    spot_m: [0.72, 0.25],
+    middle_tip: 2,
+    demo_seeds: [0, 1, 2],
+};
+
+const ALLEGRO: Case = Case {
+    robot: &PANDA_ALLEGRO,
+    spot_m: [0.72, -0.25],
+    middle_tip: 1,
+    demo_seeds: [0, 1, 2],
+};
+
+impl Case {
+    fn env(&self) -> TaskEnv {
+        let name = self.robot.spec.name;
+        TaskEnv::new(name, &TaskEnvOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
+    }
+
+    fn config(&self) -> BoxFlipConfig {
+        (self.robot.defaults)()
+    }
+
+    fn upright_pos(&self) -> Vector3<f64> {
+        Vector3::new(
+            self.spot_m[0],
+            self.spot_m[1],
+            TABLE_Z + BOX_HALF_LENGTH_M + 5e-4,
+        )
+    }
+
+    fn lying_pos(&self) -> Vector3<f64> {
+        Vector3::new(
+            self.spot_m[0],
+            self.spot_m[1],
+            TABLE_Z + BOX_HALF_WIDTH_M + 5e-4,
+        )
+    }
 }
 
 fn flip_box(env: &TaskEnv) -> FreeBody {
@@ -23,10 +77,6 @@ fn place(env: &mut TaskEnv, pos: Vector3<f64>, quat: UnitQuaternion<f64>) {
     let b = flip_box(env);
     b.set_pose(env.env_mut().sim_mut(), pos, quat);
     env.env_mut().sim_mut().forward();
-}
-
-fn upright_pos() -> Vector3<f64> {
-    Vector3::new(0.72, 0.25, TABLE_Z + BOX_HALF_LENGTH_M + 5e-4)
 }
 
 fn lying_quat() -> UnitQuaternion<f64> {
@@ -51,11 +101,10 @@ fn failure_kind(env: &TaskEnv) -> Option<&'static str> {
     }
 }
 
-#[test]
-fn success_needs_two_seconds_standing_on_its_own() {
-    let mut env = env();
+fn success_needs_two_seconds_standing_on_its_own(case: &Case) {
+    let mut env = case.env();
     env.reset(episode_seed(0, 0)).expect("reset");
-    place(&mut env, upright_pos(), UnitQuaternion::identity());
+    place(&mut env, case.upright_pos(), UnitQuaternion::identity());
     hold_steps(&mut env, 5);
     assert_eq!(
         *env.status(),
@@ -68,23 +117,20 @@ fn success_needs_two_seconds_standing_on_its_own() {
     assert!(env.task().success(env.env()));
 }
 
-#[test]
-fn toppled_after_standing_fails() {
-    let mut env = env();
+fn toppled_after_standing_fails(case: &Case) {
+    let mut env = case.env();
     env.reset(episode_seed(0, 1)).expect("reset");
-    place(&mut env, upright_pos(), UnitQuaternion::identity());
+    place(&mut env, case.upright_pos(), UnitQuaternion::identity());
     hold_steps(&mut env, 2);
     assert_eq!(*env.status(), Status::Running);
-    let fallen = Vector3::new(0.72, 0.25, TABLE_Z + BOX_HALF_WIDTH_M + 5e-4);
-    place(&mut env, fallen, lying_quat());
+    place(&mut env, case.lying_pos(), lying_quat());
     hold_steps(&mut env, 1);
     assert_eq!(failure_kind(&env), Some("toppled"), "{:?}", env.status());
     assert!(!env.task().success(env.env()));
 }
 
-#[test]
-fn lying_box_is_not_a_success_and_times_out_as_not_upright() {
-    let mut env = env();
+fn lying_box_is_not_a_success_and_times_out_as_not_upright(case: &Case) {
+    let mut env = case.env();
     env.reset(episode_seed(0, 2)).expect("reset");
     hold_steps(&mut env, 3);
     assert_eq!(
@@ -98,36 +144,42 @@ fn lying_box_is_not_a_success_and_times_out_as_not_upright() {
     assert!(why.starts_with("not upright"), "{why}");
     // a leaning box (30 deg) is neither upright nor toppled
     let lean = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 30f64.to_radians());
-    place(&mut env, upright_pos(), lean);
+    place(&mut env, case.upright_pos(), lean);
     assert!(env.task().failure(env.env()).is_none());
     assert!(env.task().shortfall(env.env()).starts_with("not upright"));
+    // the episode runs out with the box still lying: a timeout, "not upright"
+    place(&mut env, case.lying_pos(), lying_quat());
+    let limit = (env.spec().episode_secs / 0.2).ceil() as usize;
+    hold_steps(&mut env, limit + 1);
+    match env.status() {
+        Status::Failed(f) => {
+            assert_eq!(f.kind, "timeout");
+            assert!(f.detail.contains("not upright"), "{}", f.detail);
+        }
+        other => panic!("expected a timeout, got {other:?}"),
+    }
 }
 
-#[test]
-fn box_off_the_table_is_dropped() {
-    let mut env = env();
+fn box_off_the_table_is_dropped(case: &Case) {
+    let mut env = case.env();
     env.reset(episode_seed(0, 3)).expect("reset");
     place(&mut env, Vector3::new(1.0, 0.0, 0.3), lying_quat());
     hold_steps(&mut env, 1);
     assert_eq!(failure_kind(&env), Some("dropped"), "{:?}", env.status());
     env.reset(episode_seed(0, 3)).expect("reset");
-    place(
-        &mut env,
-        Vector3::new(0.55, 0.0, TABLE_Z - 0.1),
-        lying_quat(),
-    );
+    let below = Vector3::new(case.spot_m[0], case.spot_m[1], TABLE_Z - 0.1);
+    place(&mut env, below, lying_quat());
     assert_eq!(
         env.task().failure(env.env()).map(|f| f.kind),
         Some("dropped")
     );
 }
 
-#[test]
-fn touching_the_standing_box_stops_the_timer() {
-    let mut env = env();
+fn touching_the_standing_box_stops_the_timer(case: &Case) {
+    let mut env = case.env();
     env.reset(episode_seed(0, 4)).expect("reset");
     // stand the box under the middle fingertip and lower the hand onto its top
-    let tip = env.env().robot().fingertip_pos(env.env().sim())[2];
+    let tip = env.env().robot().fingertip_pos(env.env().sim())[case.middle_tip];
     let pos = Vector3::new(tip.x, tip.y, TABLE_Z + BOX_HALF_LENGTH_M + 5e-4);
     place(&mut env, pos, UnitQuaternion::identity());
     let mut press = Target::hold(env.env().robot(), env.env().sim());
@@ -154,10 +206,9 @@ fn box_state(env: &TaskEnv) -> (Vector3<f64>, Vector3<f64>) {
     (b.pos(env.env().sim()), axis)
 }
 
-#[test]
-fn seeds_vary_the_initial_state_within_the_ranges_and_repeat_bitwise() {
-    let mut env = env();
-    let config = BoxFlipConfig::default();
+fn seeds_vary_the_initial_state_within_the_ranges_and_repeat_bitwise(case: &Case) {
+    let mut env = case.env();
+    let config = case.config();
     let home_ee = {
         env.env_mut().reset_home();
         env.env().robot().ee_pose(env.env().sim()).0
@@ -204,38 +255,122 @@ fn seeds_vary_the_initial_state_within_the_ranges_and_repeat_bitwise() {
     );
 }
 
-#[test]
-fn bad_settings_are_rejected_by_name() {
+fn expect_bad_setting(result: Result<TaskEnv, TaskError>, expected: &str) {
+    match result {
+        Err(TaskError::BadSetting { field, .. }) => assert_eq!(field, expected),
+        Err(other) => panic!("expected BadSetting {expected}, got {other:?}"),
+        Ok(_) => panic!("expected BadSetting {expected}, got a working task"),
+    }
+}
+
+fn bad_settings_are_rejected_by_name(case: &Case) {
+    let defaults = case.config();
+    assert!(defaults.validate().is_ok());
     let config = BoxFlipConfig {
         topple_tilt_deg: 10.0,
-        ..BoxFlipConfig::default()
+        ..defaults.clone()
     };
     match config.validate() {
         Err(TaskError::BadSetting { field, .. }) => assert_eq!(field, "box_flip.topple_tilt_deg"),
         other => panic!("expected BadSetting, got {other:?}"),
     }
-    let task = BoxFlip::new(BoxFlipConfig {
+    let options = TaskEnvOptions::default();
+    let unordered = BoxFlipConfig {
         box_x_m: [0.7, 0.6],
-        ..BoxFlipConfig::default()
-    });
-    match TaskEnv::with_task(Box::new(task), &TaskEnvOptions::default()) {
-        Err(TaskError::BadSetting { field, .. }) => assert_eq!(field, "box_flip.box_x_m"),
-        other => panic!("expected BadSetting, got {other:?}"),
-    }
-    assert!(BoxFlipConfig::default().validate().is_ok());
+        ..defaults.clone()
+    };
+    let task = BoxFlip::new(case.robot, unordered);
+    expect_bad_setting(
+        TaskEnv::with_task(Box::new(task), &options),
+        "box_flip.box_x_m",
+    );
+    let too_long = BoxFlipConfig {
+        hold_secs: case.robot.spec.episode_secs,
+        ..defaults
+    };
+    let task = BoxFlip::new(case.robot, too_long);
+    expect_bad_setting(
+        TaskEnv::with_task(Box::new(task), &options),
+        "box_flip.hold_secs",
+    );
 }
 
-#[test]
-fn demonstrator_flips_the_box_on_verified_seeds() {
-    let mut env = env();
-    for index in [0, 1, 2] {
+fn demonstrator_flips_the_box_on_verified_seeds(case: &Case) {
+    let mut env = case.env();
+    for index in case.demo_seeds {
         let seed = episode_seed(0, index);
         let rec = rollout_demo(&mut env, seed, false).expect("rollout");
         assert!(
             rec.outcome.success,
-            "seed index {index}: {:?}",
-            rec.outcome.failure
+            "{} seed index {index}: {:?}",
+            case.robot.spec.name, rec.outcome.failure
         );
         assert!(rec.outcome.duration_secs < env.spec().episode_secs);
     }
+}
+
+/// Instantiates every test above for one robot's [`Case`].
+macro_rules! box_flip_tests {
+    ($module:ident, $case:expr) => {
+        mod $module {
+            use super::*;
+
+            #[test]
+            fn success_needs_two_seconds_standing_on_its_own() {
+                super::success_needs_two_seconds_standing_on_its_own(&$case);
+            }
+
+            #[test]
+            fn toppled_after_standing_fails() {
+                super::toppled_after_standing_fails(&$case);
+            }
+
+            #[test]
+            fn lying_box_is_not_a_success_and_times_out_as_not_upright() {
+                super::lying_box_is_not_a_success_and_times_out_as_not_upright(&$case);
+            }
+
+            #[test]
+            fn box_off_the_table_is_dropped() {
+                super::box_off_the_table_is_dropped(&$case);
+            }
+
+            #[test]
+            fn touching_the_standing_box_stops_the_timer() {
+                super::touching_the_standing_box_stops_the_timer(&$case);
+            }
+
+            #[test]
+            fn seeds_vary_the_initial_state_within_the_ranges_and_repeat_bitwise() {
+                super::seeds_vary_the_initial_state_within_the_ranges_and_repeat_bitwise(&$case);
+            }
+
+            #[test]
+            fn bad_settings_are_rejected_by_name() {
+                super::bad_settings_are_rejected_by_name(&$case);
+            }
+
+            #[test]
+            fn demonstrator_flips_the_box_on_verified_seeds() {
+                super::demonstrator_flips_the_box_on_verified_seeds(&$case);
+            }
+        }
+    };
+}
+
+box_flip_tests!(ur5e_dg5f, UR5E);
+box_flip_tests!(panda_allegro, ALLEGRO);
+
+#[test]
+fn both_robots_share_the_rules_and_differ_in_the_scene() {
+    let (a, b) = (UR5E.config(), ALLEGRO.config());
+    assert_eq!(
+        (a.upright_tilt_deg, a.topple_tilt_deg, a.hold_secs),
+        (b.upright_tilt_deg, b.topple_tilt_deg, b.hold_secs)
+    );
+    assert_eq!(UR5E_DG5F.spec.name, "box-flip");
+    assert_eq!(PANDA_ALLEGRO.spec.name, "box-flip-allegro");
+    assert_eq!(PANDA_ALLEGRO.spec.robot, "panda_allegro");
+    assert_eq!(PANDA_ALLEGRO.spec.scene_file, "box_flip_allegro.xml");
+    assert_eq!(PANDA_ALLEGRO.spec.demo_episodes, 90);
 }
