@@ -6,5 +6,6 @@
 pub mod backend;
 pub mod diffusion;
 pub mod normalizer;
+pub mod policy;
 pub mod residual;
 pub mod unet;
