@@ -5,6 +5,7 @@ use crate::task::{TaskError, TaskSpec};
 /// Every registered task, in `cgp tasks` order.
 pub static TASKS: &[&TaskSpec] = &[
     // tasks are listed here as they land: box-flip, egg, dish-wipe (UR5e + DG-5F).
+    &crate::dish_wipe::DISH_WIPE,
 ];
 
 /// The task called `name`.
