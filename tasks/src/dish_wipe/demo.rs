@@ -55,15 +55,7 @@ fn hand_for(env: &RobotSim, thumb: [f64; 2], fingers: [f64; 2]) -> Vec<f64> {
     let (pos, _) = kin.ee_pose(&arm, &q0);
     let at = |[x, z]: [f64; 2], y: f64| Some(pos + Vector3::new(x, y, z));
     let targets = [at(thumb, 0.012), at(fingers, 0.024), at(fingers, 0.0), at(fingers, -0.024), None];
-    let sol = kin.solve_fingertips(&arm, &q0, &targets, &IkConfig::default());
-    if std::env::var("IKDBG").is_ok() {
-        let tips = kin.fingertip_pos(&arm, &sol.q);
-        for (t, g) in tips.iter().zip(&targets) {
-            eprintln!("tip {:?} target {:?}", (t - pos).data.0, g.map(|g| (g - pos).data.0));
-        }
-        eprintln!("hand {:?}", sol.q);
-    }
-    sol.q
+    kin.solve_fingertips(&arm, &q0, &targets, &IkConfig::default()).q
 }
 
 impl WipeDemo {

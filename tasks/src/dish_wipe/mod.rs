@@ -335,6 +335,7 @@ impl Task for DishWipe {
         let b = self.bound();
         let sim = env.sim();
         self.cleared_fraction() >= self.config.clean_fraction
+            && self.dropped(env).is_none()
             && self.off_dish_measure(env) > 1.0
             && b.sponge.speed_mps(sim) < self.config.rest_speed_mps
             && b.sponge.bottom_z(sim) < self.layout.table_z_m + 0.02
