@@ -377,7 +377,8 @@ impl Task for DishWipe {
     }
 
     fn demonstrator(&self, env: &RobotSim, rng: &mut TaskRng) -> Box<dyn Demonstrator> {
-        Box::new(demo::WipeDemo::new(env, self.layout, self.bound().sponge.clone(), rng))
+        let b = self.bound();
+        Box::new(demo::WipeDemo::new(env, self.layout, (b.sponge.clone(), b.dish, b.dirt.clone()), rng))
     }
 }
 
