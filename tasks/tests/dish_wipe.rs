@@ -124,7 +124,8 @@ fn seeds_give_different_initial_states_within_ranges_and_repeat() {
 #[test]
 fn demonstrator_succeeds_on_fixed_seeds() {
     let mut e = env();
-    for index in [0_u64, 2] {
+    // Seed 7: the sponge slips out on the way to the side and the demonstrator regrasps it.
+    for index in [0_u64, 2, 7] {
         let rec = rollout_demo(&mut e, episode_seed(0, index), false).expect("rollout");
         assert!(rec.outcome.success, "seed index {index}: {:?} {}", rec.outcome.failure, rec.outcome.metrics);
     }
