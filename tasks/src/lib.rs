@@ -8,6 +8,7 @@
 
 pub mod box_flip;
 pub mod demonstrator;
+pub mod dish_wipe;
 pub mod egg;
 pub mod env;
 pub mod objects;

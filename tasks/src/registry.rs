@@ -7,6 +7,7 @@ pub static TASKS: &[&TaskSpec] = &[
     // UR5e + DG-5F
     &crate::box_flip::BOX_FLIP,
     &crate::egg::EGG,
+    &crate::dish_wipe::DISH_WIPE,
     // Panda + Allegro
     &crate::box_flip::BOX_FLIP_ALLEGRO,
 ];
