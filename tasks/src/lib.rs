@@ -10,6 +10,7 @@ pub mod box_flip;
 pub mod demonstrator;
 pub mod egg;
 pub mod env;
+pub mod jar_open;
 pub mod objects;
 pub mod registry;
 pub mod robot_init;

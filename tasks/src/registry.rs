@@ -7,6 +7,8 @@ pub static TASKS: &[&TaskSpec] = &[
     // UR5e + DG-5F
     &crate::box_flip::BOX_FLIP,
     &crate::egg::EGG,
+    // Panda + Allegro
+    &crate::jar_open::JAR_OPEN,
 ];
 
 /// The task called `name`.
