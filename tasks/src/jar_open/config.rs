@@ -20,7 +20,7 @@ pub struct JarOpenConfig {
     /// An unscrewed lid whose origin is this far below the jar's rim, and which no hand
     /// body touches, has fallen off the jar (success), m.
     ///
-    /// Default 3 cm: the lid's skirt reaches 1.6 cm below its origin, so a lid resting on
+    /// Default 3 cm: the lid's band reaches 2.4 cm below its origin, so a lid resting on
     /// the rim, tilted on it, or held just over it is well above this; a lid lying on the
     /// table beside the jar is 8 cm below the rim.
     pub fallen_below_rim_m: f64,

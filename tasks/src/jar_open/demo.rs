@@ -27,12 +27,14 @@ use crate::seeding::TaskRng;
 const DOME_RADIUS_M: f64 = 0.012;
 /// Depth of the "deep" IK shape inside the rim, m.
 const DEEP_M: f64 = 0.012;
-/// Fingertips stand this far outside the rim in the open shape, m.
-const OPEN_M: f64 = 0.025;
-/// The fingertips press the skirt this far below the lid's origin, m.
-const GRIP_BELOW_ORIGIN_M: f64 = 0.007;
+/// Fingertips stand this far outside the grip band in the open shape, m.
+const OPEN_M: f64 = 0.018;
+/// The fingertips press the grip band this far below the lid's origin, m.
+const GRIP_BELOW_ORIGIN_M: f64 = 0.017;
 /// Smallest arm joint margin accepted for a stroke's yaw or the carry pose, rad.
 const MARGIN_RAD: f64 = 0.15;
+/// The open hand is raised this far while it releases and turns back, m.
+const CLEAR_M: f64 = 0.025;
 /// How far the lid is carried to the side of the jar before it is let go, m.
 const CARRY_M: f64 = 0.12;
 /// The lid's origin is lowered to this height above the table before it is let go, m.
@@ -76,7 +78,7 @@ impl Plan {
             carry_secs: u(0.8, 1.0),
             above_m: u(0.05, 0.07),
             lift_m: u(0.06, 0.07),
-            palm_offset_m: Vector3::new(u(0.076, 0.084), u(-0.003, 0.003), u(0.056, 0.064)),
+            palm_offset_m: Vector3::new(u(0.068, 0.076), u(-0.003, 0.003), u(0.042, 0.050)),
             squeeze_m: u(0.007, 0.010),
             spread_rad: u(0.9, 1.1),
         }
@@ -86,6 +88,8 @@ impl Plan {
 /// The hand shapes of the grasp.
 #[derive(Debug, Clone)]
 struct Shapes {
+    /// Fingers lifted well above the lid (the robot's home hand), for turning back.
+    clear: Vec<f64>,
     open: Vec<f64>,
     contact: Vec<f64>,
     deep: Vec<f64>,
@@ -131,6 +135,7 @@ fn solve_shapes(env: &RobotSim, plan: &Plan) -> Option<Shapes> {
     };
     let rim = LID_RADIUS_M + DOME_RADIUS_M;
     Some(Shapes {
+        clear: robot.home_hand().to_vec(),
         open: solve(rim + OPEN_M),
         contact: solve(rim),
         deep: solve(rim - DEEP_M),
@@ -364,12 +369,17 @@ impl JarOpenDemo {
                 (self.ee_for(self.grip + up * (pitch * (yaw - lo)), yaw), yaw, squeezed)
             }
             Stage::Release => {
-                let g = self.grip + up * (pitch * (hi - lo) + 0.004 * s);
+                let g = self.grip + up * (pitch * (hi - lo) + CLEAR_M * smooth(s));
                 (self.ee_for(g, hi), hi, mix(&squeezed, &sh.open, smooth(s)))
             }
             Stage::Return => {
-                let yaw = hi + (lo - hi) * smooth(s);
-                (self.ee_for(self.grip_now(env) + up * 0.004, yaw), yaw, sh.open.clone())
+                // back over the stroke, then down to the lid where it is now
+                // fingers up out of the way, back over the stroke, then down around the lid
+                // where it is now
+                let yaw = hi + (lo - hi) * smooth((s - 0.2) / 0.55);
+                let clear = CLEAR_M * (1.0 - smooth((s - 0.75) / 0.25));
+                let away = smooth(s / 0.2) * (1.0 - smooth((s - 0.75) / 0.25));
+                (self.ee_for(self.grip_now(env) + up * clear, yaw), yaw, mix(&sh.open, &sh.clear, away))
             }
             Stage::Lift => (self.from.0 + up * (self.plan.lift_m * smooth(s)), self.from.1, squeezed),
             Stage::Carry | Stage::Lower => {

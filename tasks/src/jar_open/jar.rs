@@ -15,13 +15,13 @@ use crate::objects::{FreeBody, body_pos, touching};
 
 /// Height of the jar's rim above its bottom (the table top), m (the object file's neck top).
 pub const RIM_HEIGHT_M: f64 = 0.100;
-/// Outer radius of the lid's skirt, m (the object file's skirt boxes' outer faces).
+/// Outer radius of the lid's grip band, m (the object file's band boxes' outer faces).
 pub const LID_RADIUS_M: f64 = 0.031;
 /// The lid's origin (underside of its top plate) sits this far above the follower (the rim)
 /// while the thread is engaged, m (the weld's relative pose at qpos0).
 pub const LID_GAP_M: f64 = 0.001;
-/// The lid's skirt reaches this far below its origin, m.
-pub const SKIRT_DEPTH_M: f64 = 0.016;
+/// The lid's grip band reaches this far below its origin, m.
+pub const LID_DEPTH_M: f64 = 0.024;
 
 /// The jar and its lid, resolved in a loaded scene.
 #[derive(Debug, Clone)]
