@@ -2,15 +2,17 @@
 //! rim (thumb opposite the middle finger, index and ring to either side), then repeated
 //! strokes of grasp – twist – release – rotate back, each turning the lid counter-clockwise
 //! (seen from above) by the arm's yaw range over the jar, until the thread lets go; then it
-//! lifts the lid clear, carries it to the side, lowers it and lets it drop on the table.
+//! lifts the lid clear, carries it to the side of the jar and lets it drop on the table.
 //!
 //! Everything is closed loop at the policy rate on privileged state: each stroke's grasp is
 //! placed on the lid where it is then (it rises 3 mm per turn), the strokes go on until the
 //! lid comes free (however many a slipping grip takes), and the carry direction is chosen
 //! by IK at that moment. The hand shapes are solved once by fingertip IK in the palm frame:
-//! the fingertip domes on the rim (contact), `squeeze_m` inside it (the grip force: the hand
-//! is compliant) and 2.5 cm outside it (open). The yaw stroke is the widest the arm reaches
-//! over this jar with a joint margin, found by IK when the episode starts.
+//! the fingertip domes on the lid's grip band (contact), `squeeze_m` inside it (the grip
+//! force: the hand is compliant) and 1.8 cm outside it (open); to turn back, the fingers go
+//! up to the robot's home hand shape, well above the lid. The yaw stroke is the widest the
+//! arm reaches over this jar with a 0.15 rad joint margin, found by IK when the episode
+//! starts (about 1.5–2 rad, so one turn takes three to five strokes).
 
 use cgp_env::RobotSim;
 use cgp_env::control::Target;
@@ -18,7 +20,6 @@ use cgp_env::kinematics::{IkConfig, Kinematics};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rand::RngExt;
 
-use super::config::JarOpenConfig;
 use super::jar::{Jar, LID_RADIUS_M};
 use crate::demonstrator::{Demonstrator, lerp_target};
 use crate::seeding::TaskRng;
@@ -37,8 +38,9 @@ const MARGIN_RAD: f64 = 0.15;
 const CLEAR_M: f64 = 0.025;
 /// How far the lid is carried to the side of the jar before it is let go, m.
 const CARRY_M: f64 = 0.12;
-/// The lid's origin is lowered to this height above the table before it is let go, m.
-const DROP_HEIGHT_M: f64 = 0.035;
+/// The lid is lowered this much while it is carried to the side, m (it is let go about
+/// 4 cm above the rim's height and falls to the table).
+const CARRY_DOWN_M: f64 = 0.03;
 
 /// The per-episode variation of the demonstration.
 #[derive(Debug, Clone)]
@@ -78,7 +80,7 @@ impl Plan {
             carry_secs: u(0.8, 1.0),
             above_m: u(0.05, 0.07),
             lift_m: u(0.06, 0.07),
-            palm_offset_m: Vector3::new(u(0.068, 0.076), u(-0.003, 0.003), u(0.042, 0.050)),
+            palm_offset_m: Vector3::new(u(0.080, 0.088), u(-0.003, 0.003), u(0.042, 0.050)),
             squeeze_m: u(0.007, 0.010),
             spread_rad: u(0.9, 1.1),
         }
@@ -193,7 +195,6 @@ enum Stage {
     Return,
     Lift,
     Carry,
-    Lower,
     Drop,
     Retreat,
     Done,
@@ -218,20 +219,18 @@ pub struct JarOpenDemo {
     from: (Vector3<f64>, f64),
     /// Where the freed lid is carried (grip point, world), m.
     carry_to: Vector3<f64>,
-    table_z_m: f64,
     strokes: usize,
 }
 
 impl JarOpenDemo {
     /// Plans the demonstration for the episode just reset.
-    pub fn new(env: &RobotSim, jar: Jar, _config: &JarOpenConfig, rng: &mut TaskRng) -> Self {
+    pub fn new(env: &RobotSim, jar: Jar, rng: &mut TaskRng) -> Self {
         let plan = Plan::draw(rng);
         let shapes = solve_shapes(env, &plan);
         let sim = env.sim();
         let grip = jar.lid_pos(sim) - Vector3::new(0.0, 0.0, GRIP_BELOW_ORIGIN_M);
         let stroke = yaw_stroke(env, grip, &plan.palm_offset_m).unwrap_or((-1.5, 0.0));
         let start = env.controller().target().clone();
-        let table_z_m = jar.base_pos(sim).z;
         Self {
             jar,
             plan,
@@ -244,7 +243,6 @@ impl JarOpenDemo {
             stage_t0: 0.0,
             grip,
             carry_to: grip,
-            table_z_m,
             strokes: 0,
         }
     }
@@ -270,7 +268,6 @@ impl JarOpenDemo {
             Stage::Return => p.return_secs,
             Stage::Lift => p.lift_secs,
             Stage::Carry => p.carry_secs,
-            Stage::Lower => p.lift_secs,
             Stage::Retreat => 1.0,
             Stage::Done => f64::INFINITY,
         }
@@ -280,7 +277,7 @@ impl JarOpenDemo {
     fn plan_carry(&mut self, env: &RobotSim) {
         let lid = self.jar.lid_pos(env.sim());
         let yaw = self.last.1;
-        let z = self.table_z_m + DROP_HEIGHT_M - GRIP_BELOW_ORIGIN_M;
+        let z = self.grip_now(env).z - CARRY_DOWN_M;
         let dirs = [Vector3::new(0.0, -1.0, 0.0), Vector3::new(-1.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0)];
         let candidates: Vec<Vector3<f64>> =
             dirs.iter().map(|d| Vector3::new(lid.x + CARRY_M * d.x, lid.y + CARRY_M * d.y, z)).collect();
@@ -315,8 +312,7 @@ impl JarOpenDemo {
                 self.plan_carry(env);
                 Stage::Carry
             }
-            Stage::Carry => Stage::Lower,
-            Stage::Lower => Stage::Drop,
+            Stage::Carry => Stage::Drop,
             Stage::Drop => Stage::Retreat,
             Stage::Retreat | Stage::Done => Stage::Done,
         };
@@ -382,11 +378,9 @@ impl JarOpenDemo {
                 (self.ee_for(self.grip_now(env) + up * clear, yaw), yaw, mix(&sh.open, &sh.clear, away))
             }
             Stage::Lift => (self.from.0 + up * (self.plan.lift_m * smooth(s)), self.from.1, squeezed),
-            Stage::Carry | Stage::Lower => {
+            Stage::Carry => {
                 let yaw = self.from.1;
-                let goal = self.ee_for(self.carry_to, yaw);
-                let goal = if self.stage == Stage::Carry { Vector3::new(goal.x, goal.y, self.from.0.z) } else { goal };
-                (self.from.0.lerp(&goal, smooth(s)), yaw, squeezed)
+                (self.from.0.lerp(&self.ee_for(self.carry_to, yaw), smooth(s)), yaw, squeezed)
             }
             Stage::Drop => (self.from.0, self.from.1, mix(&squeezed, &sh.open, smooth(s))),
             Stage::Retreat => (self.from.0 + up * (0.05 * smooth(s)), self.from.1, sh.open.clone()),
@@ -431,7 +425,6 @@ impl Demonstrator for JarOpenDemo {
             Stage::Return => "return",
             Stage::Lift => "lift",
             Stage::Carry => "carry",
-            Stage::Lower => "lower",
             Stage::Drop => "drop",
             Stage::Retreat => "retreat",
             Stage::Done => "done",

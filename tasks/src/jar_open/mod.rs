@@ -275,7 +275,7 @@ impl Task for JarOpenTask {
 
     fn demonstrator(&self, env: &RobotSim, rng: &mut TaskRng) -> Box<dyn Demonstrator> {
         match &self.bound {
-            Some(b) => Box::new(JarOpenDemo::new(env, b.jar.clone(), &self.config, rng)),
+            Some(b) => Box::new(JarOpenDemo::new(env, b.jar.clone(), rng)),
             None => Box::new(demo::Hold(env.controller().target().clone())),
         }
     }
