@@ -181,18 +181,11 @@ fn bad_settings_are_named() {
         Err(TaskError::BadSetting { field, .. }) => field,
         other => panic!("expected a bad setting, got {other:?}"),
     };
-    let mut c = JarOpenConfig::default();
-    c.thread_turns = 0.0;
-    assert_eq!(field_of(c), "jar_open.thread_turns");
-    let mut c = JarOpenConfig::default();
-    c.thread_turns = 4.0;
-    assert_eq!(field_of(c), "jar_open.thread_turns");
-    let mut c = JarOpenConfig::default();
-    c.jar_x_m = [0.5, 0.95];
-    assert_eq!(field_of(c), "jar_open.jar_x_m");
-    let mut c = JarOpenConfig::default();
-    c.rest_secs = f64::NAN;
-    assert_eq!(field_of(c), "jar_open.rest_secs");
+    let d = JarOpenConfig::default;
+    assert_eq!(field_of(JarOpenConfig { thread_turns: 0.0, ..d() }), "jar_open.thread_turns");
+    assert_eq!(field_of(JarOpenConfig { thread_turns: 4.0, ..d() }), "jar_open.thread_turns");
+    assert_eq!(field_of(JarOpenConfig { jar_x_m: [0.5, 0.95], ..d() }), "jar_open.jar_x_m");
+    assert_eq!(field_of(JarOpenConfig { rest_secs: f64::NAN, ..d() }), "jar_open.rest_secs");
     assert!(JarOpenTask::new(JarOpenConfig::default()).is_ok());
 }
 

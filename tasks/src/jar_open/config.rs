@@ -13,9 +13,10 @@ pub struct JarOpenConfig {
     /// Length of the thread, turns: the lid comes free once it has been unscrewed this far.
     ///
     /// Default 1.0 turn (3 mm of rise at the object's 3 mm pitch), the short end of a real
-    /// jar's 1–1.5 turns: the Panda turns the palm-down hand by about 1.5 rad per stroke
-    /// over the jar, so one turn takes four or five grasp–twist–release–rotate-back strokes,
-    /// which fit the 25 s limit; 1.5 turns would need about seven.
+    /// jar's 1–1.5 turns: the Panda can yaw the palm-down hand by about 2 rad over the jar,
+    /// so one turn takes three or four grasp–twist–release–rotate-back strokes (the lid
+    /// comes free after 12–19 s, the episode ends after 13–21 s with the 25 s limit);
+    /// 1.5 turns would need five or six strokes and a limit over 30 s.
     pub thread_turns: f64,
     /// An unscrewed lid whose origin is this far below the jar's rim, and which no hand
     /// body touches, has fallen off the jar (success), m.
