@@ -11,6 +11,7 @@ pub mod demonstrator;
 pub mod dish_wipe;
 pub mod egg;
 pub mod env;
+pub mod jar_open;
 pub mod objects;
 pub mod registry;
 pub mod robot_init;

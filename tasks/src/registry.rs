@@ -9,6 +9,7 @@ pub static TASKS: &[&TaskSpec] = &[
     &crate::egg::EGG,
     &crate::dish_wipe::DISH_WIPE,
     // Panda + Allegro
+    &crate::jar_open::JAR_OPEN,
     &crate::box_flip::BOX_FLIP_ALLEGRO,
 ];
 

@@ -9,7 +9,7 @@ use cgp_tasks::{Status, TASKS, TaskEnv, TaskEnvOptions, TaskError, episode_seed,
 #[test]
 fn the_registry_holds_the_paper_tasks_with_unique_names() {
     let names = task_names();
-    for expected in ["box-flip", "egg", "dish-wipe"] {
+    for expected in ["box-flip", "egg", "dish-wipe", "jar-open", "box-flip-allegro"] {
         assert!(names.contains(&expected), "{expected} missing from {names:?}");
     }
     let mut sorted = names.clone();
