@@ -5,5 +5,9 @@
 
 pub mod backend;
 pub mod diffusion;
+pub mod mlp;
 pub mod normalizer;
+pub mod resnet1d;
+pub mod tactile_encoder;
 pub mod unet;
+pub mod vae;

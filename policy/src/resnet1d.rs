@@ -1,0 +1,372 @@
+//! The 1D ResNet template for tactile arrays (paper Sec. III.E, "Tactile Encoders and
+//! Decoders": "a 1D ResNet-style architecture that applies convolutions along the
+//! tactile-unit dimension N_tac, treating d_tac as channels").
+//!
+//! One template, three owners with their own weights (the paper: "encoder weights are
+//! not shared, though all encoders follow the same architectural template"): the VAE
+//! encoder E, the observation tactile encoder, and the CGP mapping's re-encoder.
+//!
+//! Layout: a length-preserving conv stem, then stages of residual blocks whose first
+//! block has stride 2 (ResNet's basic block, with GroupNorm instead of BatchNorm as
+//! diffusion_policy does for its vision ResNet), global average pooling over the taxel
+//! axis and a linear head. With the default four stages the 748 taxels shrink
+//! 748 → 374 → 187 → 94 → 47 (the array VAE decoder mirrors this). The paper gives no
+//! widths; the defaults (32/64/128/256) are ours.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::conv::{Conv1d, Conv1dConfig};
+use burn::nn::{GroupNorm, GroupNormConfig, Linear, LinearConfig, PaddingConfig1d};
+use burn::tensor::{Device, Tensor};
+
+use crate::mlp::Activation;
+
+/// Bad model settings or inputs, naming the module and the bad value.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ModelError {
+    /// A channel count that the GroupNorm group count does not divide.
+    #[error("{module}: {channels} channels are not divisible into {groups} GroupNorm groups")]
+    Groups {
+        /// The module.
+        module: &'static str,
+        /// The channel count.
+        channels: usize,
+        /// The group count.
+        groups: usize,
+    },
+    /// A size that must be positive (or a list that must be non-empty) is not.
+    #[error("{module}: `{field}` must be positive / non-empty, got {value}")]
+    Empty {
+        /// The module.
+        module: &'static str,
+        /// The config field.
+        field: &'static str,
+        /// What it holds.
+        value: String,
+    },
+    /// An input tensor of the wrong shape.
+    #[error("{module}: expected input shape {expected}, got {got:?}")]
+    Shape {
+        /// The module.
+        module: &'static str,
+        /// The expected shape, with `B` for any batch size.
+        expected: String,
+        /// The shape given.
+        got: Vec<usize>,
+    },
+}
+
+/// Checks that `groups` divides every entry of `channels`.
+pub(crate) fn check_groups(
+    module: &'static str,
+    groups: usize,
+    channels: &[usize],
+) -> Result<(), ModelError> {
+    if groups == 0 {
+        return Err(ModelError::Empty {
+            module,
+            field: "groups",
+            value: "0".into(),
+        });
+    }
+    match channels.iter().find(|&&c| c == 0 || c % groups != 0) {
+        Some(&c) => Err(ModelError::Groups {
+            module,
+            channels: c,
+            groups,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// A 1D basic residual block: conv(k, stride) → GN → act → conv(k) → GN, plus a skip
+/// (a 1×1 strided conv + GN when the stride or channel count changes), then act.
+#[derive(Config, Debug)]
+pub struct ResidualBlock1dConfig {
+    /// Input channels.
+    pub channels_in: usize,
+    /// Output channels.
+    pub channels_out: usize,
+    /// Stride of the first conv (2 halves the length, rounding up).
+    #[config(default = 1)]
+    pub stride: usize,
+    /// Kernel size (odd).
+    #[config(default = 3)]
+    pub kernel_size: usize,
+    /// GroupNorm groups.
+    #[config(default = 8)]
+    pub groups: usize,
+    /// Nonlinearity.
+    #[config(default = "Activation::Mish")]
+    pub activation: Activation,
+}
+
+/// See [`ResidualBlock1dConfig`].
+#[derive(Module, Debug)]
+pub struct ResidualBlock1d {
+    conv1: Conv1d,
+    norm1: GroupNorm,
+    conv2: Conv1d,
+    norm2: GroupNorm,
+    skip: Option<(Conv1d, GroupNorm)>,
+    #[module(skip)]
+    activation: Activation,
+}
+
+impl ResidualBlock1dConfig {
+    /// Initialises the block.
+    pub fn init(&self, device: &Device) -> ResidualBlock1d {
+        let pad = self.kernel_size / 2;
+        let conv = |cin, stride| {
+            Conv1dConfig::new(cin, self.channels_out, self.kernel_size)
+                .with_stride(stride)
+                .with_padding(PaddingConfig1d::Explicit(pad, pad))
+                .init(device)
+        };
+        let norm = || GroupNormConfig::new(self.groups, self.channels_out).init(device);
+        let needs_skip = self.stride != 1 || self.channels_in != self.channels_out;
+        ResidualBlock1d {
+            conv1: conv(self.channels_in, self.stride),
+            norm1: norm(),
+            conv2: conv(self.channels_out, 1),
+            norm2: norm(),
+            skip: needs_skip.then(|| {
+                let c = Conv1dConfig::new(self.channels_in, self.channels_out, 1)
+                    .with_stride(self.stride)
+                    .init(device);
+                (c, norm())
+            }),
+            activation: self.activation,
+        }
+    }
+}
+
+impl ResidualBlock1d {
+    /// # Shapes
+    /// - `x`: `[batch, channels_in, length]` → `[batch, channels_out, ⌈length / stride⌉]`.
+    pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
+        let act = self.activation;
+        let h = act.apply(self.norm1.forward(self.conv1.forward(x.clone())));
+        let h = self.norm2.forward(self.conv2.forward(h));
+        let skip = match &self.skip {
+            Some((conv, norm)) => norm.forward(conv.forward(x)),
+            None => x,
+        };
+        act.apply(h + skip)
+    }
+}
+
+/// Sizes of a [`ResNet1d`].
+#[derive(Config, Debug)]
+pub struct ResNet1dConfig {
+    /// Output feature width.
+    pub out_dim: usize,
+    /// Channels of one taxel (3 force components).
+    #[config(default = 3)]
+    pub in_channels: usize,
+    /// Stem channels.
+    #[config(default = 32)]
+    pub stem_channels: usize,
+    /// Stem kernel (ResNet's 7).
+    #[config(default = 7)]
+    pub stem_kernel: usize,
+    /// Channels per stage; each stage starts with a stride-2 block.
+    #[config(default = "vec![32, 64, 128, 256]")]
+    pub stage_channels: Vec<usize>,
+    /// Residual blocks per stage (ResNet-18: 2; 1 keeps the CPU profile cheap).
+    #[config(default = 1)]
+    pub blocks_per_stage: usize,
+    /// GroupNorm groups (diffusion_policy replaces BatchNorm by GroupNorm, 16 channels
+    /// per group for its ResNet; 8 groups here, so small widths still work).
+    #[config(default = 8)]
+    pub groups: usize,
+    /// Nonlinearity.
+    #[config(default = "Activation::Mish")]
+    pub activation: Activation,
+}
+
+/// See [`ResNet1dConfig`].
+#[derive(Module, Debug)]
+pub struct ResNet1d {
+    stem: Conv1d,
+    stem_norm: GroupNorm,
+    blocks: Vec<ResidualBlock1d>,
+    head: Linear,
+    #[module(skip)]
+    activation: Activation,
+    in_channels: usize,
+}
+
+impl ResNet1dConfig {
+    /// Checks the sizes (GroupNorm groups divide every width, nothing empty).
+    ///
+    /// # Errors
+    /// [`ModelError`] naming the bad field or width.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        let module = "ResNet1d";
+        for (field, v) in [
+            ("out_dim", self.out_dim),
+            ("in_channels", self.in_channels),
+            ("stem_kernel", self.stem_kernel),
+            ("blocks_per_stage", self.blocks_per_stage),
+            ("stage_channels", self.stage_channels.len()),
+        ] {
+            if v == 0 {
+                return Err(ModelError::Empty {
+                    module,
+                    field,
+                    value: format!("{v}"),
+                });
+            }
+        }
+        let mut widths = vec![self.stem_channels];
+        widths.extend(&self.stage_channels);
+        check_groups(module, self.groups, &widths)
+    }
+
+    /// Initialises the network (call [`Self::validate`] first for untrusted configs:
+    /// burn's GroupNorm panics on widths its groups do not divide).
+    pub fn init(&self, device: &Device) -> ResNet1d {
+        let pad = self.stem_kernel / 2;
+        let mut blocks = Vec::new();
+        let mut cin = self.stem_channels;
+        for &cout in &self.stage_channels {
+            for b in 0..self.blocks_per_stage {
+                blocks.push(
+                    ResidualBlock1dConfig::new(cin, cout)
+                        .with_stride(if b == 0 { 2 } else { 1 })
+                        .with_groups(self.groups)
+                        .with_activation(self.activation)
+                        .init(device),
+                );
+                cin = cout;
+            }
+        }
+        ResNet1d {
+            stem: Conv1dConfig::new(self.in_channels, self.stem_channels, self.stem_kernel)
+                .with_padding(PaddingConfig1d::Explicit(pad, pad))
+                .init(device),
+            stem_norm: GroupNormConfig::new(self.groups, self.stem_channels).init(device),
+            blocks,
+            head: LinearConfig::new(cin, self.out_dim).init(device),
+            activation: self.activation,
+            in_channels: self.in_channels,
+        }
+    }
+}
+
+impl ResNet1d {
+    /// Encodes a tactile array, taxels first.
+    ///
+    /// # Shapes
+    /// - `x`: `[batch, taxels, in_channels]` (e.g. `[B, 748, 3]`) → `[batch, out_dim]`.
+    pub fn forward(&self, x: Tensor<3>) -> Tensor<2> {
+        self.forward_channels_first(x.swap_dims(1, 2))
+    }
+
+    /// The same on a channels-first tensor.
+    ///
+    /// # Shapes
+    /// - `x`: `[batch, in_channels, taxels]` → `[batch, out_dim]`.
+    pub fn forward_channels_first(&self, x: Tensor<3>) -> Tensor<2> {
+        let mut h = self
+            .activation
+            .apply(self.stem_norm.forward(self.stem.forward(x)));
+        for block in &self.blocks {
+            h = block.forward(h);
+        }
+        // Global average pooling over the taxel axis.
+        let [batch, channels, _] = h.dims();
+        self.head.forward(h.mean_dim(2).reshape([batch, channels]))
+    }
+
+    /// Checks a taxels-first input shape `[B, taxels, in_channels]`.
+    ///
+    /// # Errors
+    /// [`ModelError::Shape`] with the expected and given shapes.
+    pub fn check_input(&self, dims: [usize; 3]) -> Result<(), ModelError> {
+        if dims[0] == 0 || dims[1] == 0 || dims[2] != self.in_channels {
+            return Err(ModelError::Shape {
+                module: "ResNet1d",
+                expected: format!("[B, taxels, {}]", self.in_channels),
+                got: dims.to_vec(),
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::default_device;
+    use burn::tensor::Distribution;
+
+    #[test]
+    fn resnet1d_maps_a_taxel_array_to_features() {
+        let device = default_device();
+        let net = ResNet1dConfig::new(24)
+            .with_stem_channels(8)
+            .with_stage_channels(vec![8, 16])
+            .init(&device);
+        let x = Tensor::<3>::random([2, 748, 3], Distribution::Normal(0.0, 1.0), &device);
+        let y = net.forward(x.clone());
+        assert_eq!(y.dims(), [2, 24]);
+        let same = net.forward_channels_first(x.swap_dims(1, 2));
+        let (a, b): (Vec<f32>, Vec<f32>) = (
+            y.into_data().try_to_vec().expect("f32"),
+            same.into_data().try_to_vec().expect("f32"),
+        );
+        assert_eq!(a, b);
+        assert!(net.check_input([2, 748, 3]).is_ok());
+        assert!(matches!(
+            net.check_input([2, 748, 4]),
+            Err(ModelError::Shape { got, .. }) if got == vec![2, 748, 4]
+        ));
+    }
+
+    #[test]
+    fn strided_blocks_halve_the_length_like_the_decoder_expects() {
+        let device = default_device();
+        let mut len = 748;
+        let mut lengths = vec![len];
+        let block = ResidualBlock1dConfig::new(8, 16)
+            .with_stride(2)
+            .with_activation(Activation::Relu)
+            .init(&device);
+        for _ in 0..4 {
+            let y = block.forward(Tensor::<3>::zeros([1, 8, len], &device));
+            assert_eq!(y.dims()[1], 16);
+            len = y.dims()[2];
+            lengths.push(len);
+        }
+        assert_eq!(lengths, vec![748, 374, 187, 94, 47]);
+        let same = ResidualBlock1dConfig::new(16, 16).init(&device);
+        assert_eq!(
+            same.forward(Tensor::<3>::zeros([3, 16, 5], &device)).dims(),
+            [3, 16, 5]
+        );
+    }
+
+    #[test]
+    fn validate_names_the_bad_width() {
+        let bad = ResNet1dConfig::new(8).with_stage_channels(vec![32, 12]);
+        assert_eq!(
+            bad.validate(),
+            Err(ModelError::Groups {
+                module: "ResNet1d",
+                channels: 12,
+                groups: 8
+            })
+        );
+        let empty = ResNet1dConfig::new(8).with_stage_channels(vec![]);
+        assert!(matches!(
+            empty.validate(),
+            Err(ModelError::Empty {
+                field: "stage_channels",
+                ..
+            })
+        ));
+        assert!(ResNet1dConfig::new(8).validate().is_ok());
+    }
+}
