@@ -128,7 +128,11 @@ mod tests {
             .try_to_vec()
             .expect("f32");
         assert_eq!(r, vec![0.0, 0.0, 1.5]);
-        let m: Vec<f32> = Activation::Mish.apply(x).into_data().try_to_vec().expect("f32");
+        let m: Vec<f32> = Activation::Mish
+            .apply(x)
+            .into_data()
+            .try_to_vec()
+            .expect("f32");
         let mish_ref = |v: f32| v * (1.0 + v.exp()).ln().tanh();
         for (got, v) in m.iter().zip([-2.0f32, 0.0, 1.5]) {
             assert!((got - mish_ref(v)).abs() < 1e-5, "{got} vs {}", mish_ref(v));
