@@ -5,7 +5,11 @@
 
 pub mod backend;
 pub mod diffusion;
+pub mod mlp;
 pub mod normalizer;
 pub mod policy;
 pub mod residual;
+pub mod resnet1d;
+pub mod tactile_encoder;
 pub mod unet;
+pub mod vae;
