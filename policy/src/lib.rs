@@ -5,6 +5,7 @@
 
 pub mod backend;
 pub mod diffusion;
+pub mod mapping;
 pub mod mlp;
 pub mod normalizer;
 pub mod policy;
