@@ -7,3 +7,4 @@ pub mod backend;
 pub mod diffusion;
 pub mod normalizer;
 pub mod unet;
+pub mod vision;
