@@ -8,3 +8,5 @@ pub mod diffusion;
 pub mod normalizer;
 pub mod unet;
 pub mod vision;
+pub mod digit_attention;
+pub mod obs_encoder;
