@@ -310,4 +310,28 @@ mod tests {
             Some(ObsEncoderError::Shape { .. })
         ));
     }
+
+    #[test]
+    fn gradients_reach_the_cameras_and_a_fixed_batch_is_fitted() {
+        use burn::optim::{AdamWConfig, GradientsParams};
+        let device = default_device().autodiff();
+        device.seed(1);
+        let mut encoder = tiny(None).init(&device);
+        let obs = input(2, 2, None, &device);
+        // Targets for the two cameras' features (the state passes through unchanged).
+        let target = Tensor::<3>::random([2, 2, 16], Distribution::Normal(0.0, 1.0), &device);
+        let mut optim = AdamWConfig::new().init();
+        let mut losses = Vec::new();
+        for _ in 0..30 {
+            let features = encoder.step_features(obs.clone()).expect("fits");
+            let loss = (features.narrow(2, 0, 16) - target.clone())
+                .powf_scalar(2.0)
+                .mean();
+            losses.push(loss.clone().into_scalar::<f32>());
+            let grads = GradientsParams::from_grads(loss.backward(), &encoder);
+            encoder = optim.step(1e-2, encoder, grads);
+        }
+        let (first, last) = (losses[0], losses[losses.len() - 1]);
+        assert!(last.is_finite() && last < 0.5 * first, "{losses:?}");
+    }
 }
