@@ -5,12 +5,15 @@
 
 pub mod backend;
 pub mod diffusion;
+pub mod digit_attention;
 pub mod mapping;
 pub mod mlp;
 pub mod normalizer;
+pub mod obs_encoder;
 pub mod policy;
 pub mod residual;
 pub mod resnet1d;
 pub mod tactile_encoder;
 pub mod unet;
 pub mod vae;
+pub mod vision;
