@@ -7,6 +7,7 @@ pub mod backend;
 pub mod diffusion;
 pub mod digit_attention;
 pub mod mapping;
+pub mod methods;
 pub mod mlp;
 pub mod normalizer;
 pub mod obs_encoder;

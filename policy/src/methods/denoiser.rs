@@ -1,0 +1,224 @@
+//! The conditional trajectory generator shared by CGP and both diffusion-policy baselines:
+//! the observation encoder (per-camera ResNet-18 + spatial softmax, an optional tactile
+//! branch, the state, over T_o steps) produces the global condition of diffusion_policy's
+//! ConditionalUnet1D, which denoises a `[T, width]` trajectory with DDPM training and
+//! 8-step DDIM sampling. What the trajectory *is* differs by method: CGP diffuses
+//! Y = [x_{t+1:t+T}, h_{t+1:t+T}], the baselines a_{t:t+T}. Same encoders, same backbone.
+//!
+//! The tactile branch (visuotactile methods) has its own weights (paper Sec. III.E: encoder
+//! weights are not shared across components): for arrays a [`TactileEncoder`] (ResNet1D
+//! template) per step; for Digit360 a shared per-sensor CNN with cross-sensor
+//! self-attention.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::tensor::{Device, Distribution, Tensor};
+
+use crate::diffusion::{NoiseScheduler, SchedulerError};
+use crate::digit_attention::{Digit360Encoder, SensorAttentionConfig, SmallSensorCnn, SmallSensorCnnConfig, small_digit360_encoder};
+use crate::obs_encoder::{ObsEncoder, ObsEncoderConfig, ObsEncoderError, ObsInput};
+use crate::tactile_encoder::{TactileEncoder, TactileEncoderConfig};
+use crate::unet::{ConditionalUnet1d, ConditionalUnet1dConfig};
+
+/// What can go wrong running the denoiser.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DenoiserError {
+    /// The observation batch does not fit.
+    #[error(transparent)]
+    Obs(#[from] ObsEncoderError),
+    /// The Digit360 branch rejected its input.
+    #[error(transparent)]
+    Digit(#[from] crate::digit_attention::DigitAttentionError),
+    /// A diffusion step is out of range.
+    #[error(transparent)]
+    Scheduler(#[from] SchedulerError),
+    /// Tactile input missing, unexpected or of the wrong kind.
+    #[error("tactile input: {0}")]
+    Tactile(&'static str),
+    /// A trajectory of the wrong shape.
+    #[error("trajectory has shape {got:?}, expected [batch, {horizon}, {width}]")]
+    Trajectory {
+        /// Its shape.
+        got: Vec<usize>,
+        /// The horizon T.
+        horizon: usize,
+        /// The trajectory width.
+        width: usize,
+    },
+}
+
+/// Sizes of a [`Denoiser`].
+#[derive(Config, Debug)]
+pub struct DenoiserConfig {
+    /// The observation encoder (its `tactile_dim` must match the tactile branch's width).
+    pub obs: ObsEncoderConfig,
+    /// The U-Net; `input_dim` is the trajectory width, `global_cond_dim` must be
+    /// `obs.output_dim()` (use [`DenoiserConfig::consistent`]).
+    pub unet: ConditionalUnet1dConfig,
+    /// Tactile-array branch (visuotactile with a taxel array).
+    #[config(default = "None")]
+    pub array_tactile: Option<TactileEncoderConfig>,
+    /// Digit360 branch: the per-sensor CNN (visuotactile with Digit360s).
+    #[config(default = "None")]
+    pub digit_cnn: Option<SmallSensorCnnConfig>,
+    /// Digit360 branch: the cross-sensor attention.
+    #[config(default = "None")]
+    pub digit_attention: Option<SensorAttentionConfig>,
+    /// Prediction horizon T.
+    #[config(default = 16)]
+    pub horizon: usize,
+}
+
+impl DenoiserConfig {
+    /// Makes the dependent widths agree: the observation encoder's tactile width from the
+    /// tactile branch, the U-Net's condition width from the observation encoder.
+    #[must_use]
+    pub fn consistent(mut self) -> Self {
+        let tactile = match (&self.array_tactile, &self.digit_attention) {
+            (Some(a), _) => Some(a.out_dim),
+            (None, Some(d)) => Some(d.output_dim),
+            (None, None) => None,
+        };
+        self.obs.tactile_dim = tactile;
+        self.unet.global_cond_dim = self.obs.output_dim();
+        self
+    }
+
+    /// Initialises the denoiser.
+    ///
+    /// # Errors
+    /// [`DenoiserError`] if the Digit360 branch's widths disagree.
+    pub fn init(&self, device: &Device) -> Result<Denoiser, DenoiserError> {
+        let digit = match (&self.digit_cnn, &self.digit_attention) {
+            (Some(cnn), Some(attn)) => Some(small_digit360_encoder(cnn, attn, device)?),
+            (None, None) => None,
+            _ => return Err(DenoiserError::Tactile("the Digit360 branch needs both digit_cnn and digit_attention")),
+        };
+        Ok(Denoiser {
+            obs: self.obs.init(device),
+            array_tactile: self.array_tactile.as_ref().map(|c| c.init(device)),
+            digit_tactile: digit,
+            unet: self.unet.init(device),
+            horizon: self.horizon,
+            width: self.unet.input_dim,
+        })
+    }
+}
+
+/// Raw tactile observations of a batch (before the tactile branch).
+#[derive(Debug, Clone)]
+pub enum TactileBatch {
+    /// `[batch, T_o, 748, 3]` taxel forces (normalised).
+    Array(Tensor<4>),
+    /// `[batch, T_o, 4, 3, 72, 72]` Digit360 images in [-1, 1].
+    Digit(Tensor<6>),
+}
+
+/// One batch of observation histories.
+#[derive(Debug, Clone)]
+pub struct ObsBatch {
+    /// Per camera, `[batch, T_o, 3, h, w]` normalised (cropped) images.
+    pub images: Vec<Tensor<5>>,
+    /// Raw tactile, for the visuotactile methods.
+    pub tactile: Option<TactileBatch>,
+    /// `[batch, T_o, state_dim]` normalised states.
+    pub state: Tensor<3>,
+}
+
+/// See [`DenoiserConfig`].
+#[derive(Module, Debug)]
+pub struct Denoiser {
+    obs: ObsEncoder,
+    array_tactile: Option<TactileEncoder>,
+    digit_tactile: Option<Digit360Encoder<SmallSensorCnn>>,
+    unet: ConditionalUnet1d,
+    horizon: usize,
+    width: usize,
+}
+
+impl Denoiser {
+    /// The trajectory width.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// The horizon T.
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    fn tactile_features(&self, tactile: Option<TactileBatch>) -> Result<Option<Tensor<3>>, DenoiserError> {
+        match (tactile, &self.array_tactile, &self.digit_tactile) {
+            (None, None, None) => Ok(None),
+            (Some(TactileBatch::Array(u)), Some(enc), _) => {
+                let [b, t, n, c] = u.dims();
+                let f = enc.forward(u.reshape([b * t, n, c]));
+                let d = f.dims()[1];
+                Ok(Some(f.reshape([b, t, d])))
+            }
+            (Some(TactileBatch::Digit(u)), _, Some(enc)) => {
+                let [b, t, s, c, h, w] = u.dims();
+                let f = enc.forward(u.reshape([b * t, s, c, h, w]))?;
+                let d = f.dims()[1];
+                Ok(Some(f.reshape([b, t, d])))
+            }
+            (None, _, _) => Err(DenoiserError::Tactile("this visuotactile model needs tactile observations")),
+            (Some(_), None, None) => Err(DenoiserError::Tactile("this visuomotor model takes no tactile observations")),
+            (Some(_), _, _) => Err(DenoiserError::Tactile("tactile observations of the other kind (array vs Digit360)")),
+        }
+    }
+
+    /// The global condition from O_t.
+    ///
+    /// # Shapes
+    /// see [`ObsBatch`] → `[batch, global_cond_dim]`.
+    ///
+    /// # Errors
+    /// [`DenoiserError`] naming the input that does not fit.
+    pub fn condition(&self, obs: ObsBatch) -> Result<Tensor<2>, DenoiserError> {
+        let tactile = self.tactile_features(obs.tactile)?;
+        Ok(self.obs.forward(ObsInput { images: obs.images, tactile, state: obs.state })?)
+    }
+
+    /// The DDPM ε-prediction loss on clean trajectories `y0` at diffusion steps `t`.
+    ///
+    /// # Shapes
+    /// - `y0`: `[batch, T, width]`, `t`: `batch` steps → scalar loss `[1]`.
+    ///
+    /// # Errors
+    /// [`DenoiserError`] for a bad shape or step.
+    pub fn loss(&self, obs: ObsBatch, y0: Tensor<3>, t: &[usize], scheduler: &NoiseScheduler) -> Result<Tensor<1>, DenoiserError> {
+        let dims = y0.dims();
+        if dims[1] != self.horizon || dims[2] != self.width || t.len() != dims[0] {
+            return Err(DenoiserError::Trajectory { got: dims.to_vec(), horizon: self.horizon, width: self.width });
+        }
+        let device = y0.device();
+        let cond = self.condition(obs)?;
+        let eps = Tensor::<3>::random(dims, Distribution::Normal(0.0, 1.0), &device);
+        let noisy = scheduler.add_noise(y0, eps.clone(), t)?;
+        let steps: Vec<f32> = t.iter().map(|&v| v as f32).collect();
+        let pred = self.unet.forward(noisy, Tensor::<1>::from_floats(steps.as_slice(), &device), cond);
+        Ok((pred - eps).powf_scalar(2.0).mean())
+    }
+
+    /// Samples trajectories with the scheduler's DDIM steps from the device's seeded noise.
+    ///
+    /// # Shapes
+    /// → `[batch, T, width]`.
+    ///
+    /// # Errors
+    /// [`DenoiserError`] for an observation that does not fit.
+    pub fn sample(&self, obs: ObsBatch, scheduler: &NoiseScheduler) -> Result<Tensor<3>, DenoiserError> {
+        let cond = self.condition(obs)?;
+        let device = cond.device();
+        let batch = cond.dims()[0];
+        let mut y = Tensor::<3>::random([batch, self.horizon, self.width], Distribution::Normal(0.0, 1.0), &device);
+        for &t in scheduler.timesteps() {
+            let steps = Tensor::<1>::from_floats(vec![t as f32; batch].as_slice(), &device);
+            let eps = self.unet.forward(y.clone(), steps, cond.clone());
+            y = scheduler.ddim_step(eps, t, y)?;
+        }
+        Ok(y)
+    }
+}

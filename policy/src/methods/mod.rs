@@ -1,0 +1,84 @@
+//! The methods compared in the paper, built from one shared [`denoiser::Denoiser`]
+//! (the same encoders and U-Net) so that the comparison means something:
+//!
+//! | method | condition | diffused trajectory | targets |
+//! | --- | --- | --- | --- |
+//! | `cgp` | vision + tactile + state | Y = [x_{t+1:t+T}, h_{t+1:t+T}] (state, tactile latent) | â = M_φ(x̂, û) |
+//! | `dp-vt` | vision + tactile + state | a_{t:t+T} | the trajectory |
+//! | `dp-vm` | vision + state | a_{t:t+T} | the trajectory |
+
+pub mod denoiser;
+
+use serde::{Deserialize, Serialize};
+
+/// A method's registry name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Method {
+    /// Contact-Grounded Policy.
+    #[serde(rename = "cgp")]
+    Cgp,
+    /// Visuotactile diffusion policy.
+    #[serde(rename = "dp-vt")]
+    DpVt,
+    /// Visuomotor diffusion policy.
+    #[serde(rename = "dp-vm")]
+    DpVm,
+}
+
+/// Every method, in table order.
+pub const METHODS: [Method; 3] = [Method::Cgp, Method::DpVt, Method::DpVm];
+
+/// An unknown method name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown method {name:?}; available methods: cgp, dp-vt, dp-vm")]
+pub struct UnknownMethod {
+    /// The name asked for.
+    pub name: String,
+}
+
+impl Method {
+    /// The registry name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Cgp => "cgp",
+            Self::DpVt => "dp-vt",
+            Self::DpVm => "dp-vm",
+        }
+    }
+
+    /// Looks a method up by name.
+    ///
+    /// # Errors
+    /// [`UnknownMethod`] listing the available names.
+    pub fn from_name(name: &str) -> Result<Self, UnknownMethod> {
+        METHODS
+            .into_iter()
+            .find(|m| m.name() == name)
+            .ok_or_else(|| UnknownMethod { name: name.to_owned() })
+    }
+
+    /// Whether the method conditions on tactile observations.
+    pub fn uses_tactile(self) -> bool {
+        !matches!(self, Self::DpVm)
+    }
+
+    /// Width of the diffused trajectory for a robot with `n_hand` hand joints and a
+    /// tactile latent of `latent_dim`.
+    pub fn trajectory_width(self, n_hand: usize, latent_dim: usize) -> usize {
+        match self {
+            Self::Cgp => 7 + n_hand + latent_dim,
+            Self::DpVt | Self::DpVm => 9 + n_hand,
+        }
+    }
+
+    /// The dataset keys the method needs.
+    pub fn required_keys(self) -> &'static [&'static str] {
+        match self {
+            Self::Cgp | Self::DpVt => &["state", "target", "tactile", "agentview_image", "wristview_image"],
+            Self::DpVm => &["state", "target", "agentview_image", "wristview_image"],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,95 @@
+//! Shape tests of the shared denoiser in each method's configuration.
+
+use burn::tensor::{Device, Distribution, Tensor};
+
+use super::denoiser::{DenoiserConfig, ObsBatch, TactileBatch};
+use super::{METHODS, Method};
+use crate::diffusion::{NoiseScheduler, NoiseSchedulerConfig};
+use crate::digit_attention::{SensorAttentionConfig, SmallSensorCnnConfig};
+use crate::obs_encoder::ObsEncoderConfig;
+use crate::tactile_encoder::TactileEncoderConfig;
+use crate::unet::ConditionalUnet1dConfig;
+use crate::vision::{CameraEncoderConfig, ResNet18Config};
+
+const B: usize = 2;
+const T_O: usize = 2;
+const H: usize = 24;
+const W: usize = 32;
+
+fn tiny_camera() -> CameraEncoderConfig {
+    CameraEncoderConfig::new()
+        .with_trunk(ResNet18Config::new().with_widths(vec![16, 16, 32, 32]))
+        .with_keypoints(4)
+        .with_feature_dim(8)
+}
+
+fn config(method: Method, state_dim: usize, digit: bool) -> DenoiserConfig {
+    let n_hand = state_dim - 7;
+    let width = method.trajectory_width(n_hand, if digit { 80 } else { 32 });
+    let mut c = DenoiserConfig::new(
+        ObsEncoderConfig::new(state_dim).with_camera(tiny_camera()),
+        ConditionalUnet1dConfig::new(width, 0).with_step_embed_dim(16).with_down_dims(vec![16, 32]),
+    );
+    if method.uses_tactile() {
+        if digit {
+            c = c
+                .with_digit_cnn(Some(SmallSensorCnnConfig::new(16).with_widths(vec![8, 16])))
+                .with_digit_attention(Some(SensorAttentionConfig::new(16, 24)));
+        } else {
+            c = c.with_array_tactile(Some(
+                TactileEncoderConfig::new(12).with_resnet_stem_channels(8).with_resnet_channels(vec![8, 16]).with_groups(4),
+            ));
+        }
+    }
+    c.consistent()
+}
+
+fn obs(device: &Device, state_dim: usize, tactile: Option<TactileBatch>) -> ObsBatch {
+    let image = || Tensor::<5>::random([B, T_O, 3, H, W], Distribution::Uniform(-1.0, 1.0), device);
+    ObsBatch {
+        images: vec![image(), image()],
+        tactile,
+        state: Tensor::<3>::random([B, T_O, state_dim], Distribution::Uniform(-1.0, 1.0), device),
+    }
+}
+
+#[test]
+fn every_method_samples_and_scores_trajectories_of_its_width() {
+    let device = Device::flex();
+    let scheduler = NoiseScheduler::new(NoiseSchedulerConfig::new()).expect("schedule");
+    for method in METHODS {
+        for digit in [false, true] {
+            let state_dim = if digit { 23 } else { 27 };
+            let cfg = config(method, state_dim, digit);
+            let net = cfg.init(&device).expect("init");
+            let tactile = method.uses_tactile().then(|| {
+                if digit {
+                    TactileBatch::Digit(Tensor::zeros([B, T_O, 4, 3, 72, 72], &device))
+                } else {
+                    TactileBatch::Array(Tensor::zeros([B, T_O, 748, 3], &device))
+                }
+            });
+            let y = net.sample(obs(&device, state_dim, tactile.clone()), &scheduler).expect("sample");
+            assert_eq!(y.dims(), [B, 16, net.width()], "{method:?} digit={digit}");
+            let loss = net.loss(obs(&device, state_dim, tactile), y, &[3, 90], &scheduler).expect("loss");
+            let v: f32 = loss.into_scalar();
+            assert!(v.is_finite() && v > 0.0, "{method:?}: loss {v}");
+        }
+    }
+}
+
+#[test]
+fn tactile_mismatches_are_named() {
+    let device = Device::flex();
+    let scheduler = NoiseScheduler::new(NoiseSchedulerConfig::new()).expect("schedule");
+    let vm = config(Method::DpVm, 27, false).init(&device).expect("init");
+    let err = vm
+        .sample(obs(&device, 27, Some(TactileBatch::Array(Tensor::zeros([B, T_O, 748, 3], &device)))), &scheduler)
+        .expect_err("visuomotor");
+    assert!(err.to_string().contains("visuomotor"), "{err}");
+    let vt = config(Method::DpVt, 27, false).init(&device).expect("init");
+    let err = vt.sample(obs(&device, 27, None), &scheduler).expect_err("needs tactile");
+    assert!(err.to_string().contains("needs tactile"), "{err}");
+    assert_eq!(Method::from_name("dp-vt"), Ok(Method::DpVt));
+    assert!(Method::from_name("dp").expect_err("unknown").to_string().contains("cgp, dp-vt, dp-vm"));
+}
