@@ -210,7 +210,7 @@ impl SensorAttentionConfig {
                 return Err(DigitAttentionError::Zero { what });
             }
         }
-        if self.d_model % self.n_heads != 0 {
+        if !self.d_model.is_multiple_of(self.n_heads) {
             return Err(DigitAttentionError::Heads {
                 d_model: self.d_model,
                 n_heads: self.n_heads,
