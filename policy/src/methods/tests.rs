@@ -93,3 +93,56 @@ fn tactile_mismatches_are_named() {
     assert_eq!(Method::from_name("dp-vt"), Ok(Method::DpVt));
     assert!(Method::from_name("dp").expect_err("unknown").to_string().contains("cgp, dp-vt, dp-vm"));
 }
+
+mod cgp {
+    use super::*;
+    use crate::mapping::MappingConfig;
+    use crate::methods::cgp::CgpConfig;
+    use crate::vae::array::ArrayVaeConfig;
+    use crate::vae::image::ImageVaeConfig;
+
+    fn small_array_vae() -> ArrayVaeConfig {
+        ArrayVaeConfig::new()
+            .with_stem_channels(8)
+            .with_encoder_channels(vec![8, 16])
+            .with_decoder_channels(vec![16, 8])
+            .with_groups(4)
+    }
+
+    #[test]
+    fn cgp_generates_states_and_latents_and_maps_them_to_targets() {
+        let device = Device::flex();
+        let scheduler = NoiseScheduler::new(NoiseSchedulerConfig::new()).expect("schedule");
+        let mapping = MappingConfig::new(20)
+            .with_array_encoder(Some(
+                TactileEncoderConfig::new(12).with_resnet_stem_channels(8).with_resnet_channels(vec![8, 16]).with_groups(4),
+            ))
+            .with_hidden(vec![16]);
+        let cfg = CgpConfig::new(20, config(Method::Cgp, 27, false), mapping).with_array_vae(Some(small_array_vae()));
+        cfg.validate().expect("consistent");
+        let net = cfg.init(&device).expect("init");
+        let tactile = TactileBatch::Array(Tensor::zeros([B, T_O, 748, 3], &device));
+        let y = net.denoiser.sample(obs(&device, 27, Some(tactile)), &scheduler).expect("sample");
+        assert_eq!(y.dims(), [B, 16, 27 + 32]);
+        let (states, latents) = net.split(y);
+        assert_eq!((states.dims(), latents.dims()), ([B, 16, 27], [B, 16, 32]));
+        let (targets, decoded) = net.map_horizon(states, latents);
+        assert_eq!(targets.dims(), [B, 16, 26], "Δ = [Δp, ω, Δθ]");
+        assert_eq!(decoded.expect("array").dims(), [B * 16, 748, 3]);
+    }
+
+    #[test]
+    fn digit360_cgp_maps_latents_directly_and_bad_sizes_are_named() {
+        let device = Device::flex();
+        let mapping = MappingConfig::new(16).with_hidden(vec![16]);
+        let image = ImageVaeConfig::new().with_stem_channels(8).with_encoder_channels(vec![8, 16]).with_decoder_channels(vec![16, 8]).with_groups(4);
+        let cfg = CgpConfig::new(16, config(Method::Cgp, 23, true), mapping.clone()).with_image_vae(Some(image.clone()));
+        let net = cfg.init(&device).expect("init");
+        let (targets, decoded) = net.map_horizon(Tensor::zeros([1, 16, 23], &device), Tensor::zeros([1, 16, 80], &device));
+        assert_eq!(targets.dims(), [1, 16, 22]);
+        assert!(decoded.is_none());
+        let bad = CgpConfig::new(16, config(Method::DpVt, 23, true), mapping).with_image_vae(Some(image));
+        let err = bad.validate().expect_err("width");
+        assert!(err.to_string().contains("input_dim is 25"), "{err}");
+    }
+}
