@@ -107,7 +107,7 @@ install_egl() {
 }
 
 # Pinned packages for scripts/check_*.py (and their tests).
-PY_CHECK_PACKAGES=("zarr==3.1.6" "numcodecs==0.16.6" "numpy==2.4.6")
+PY_CHECK_PACKAGES=("zarr==3.1.6" "numcodecs==0.16.6" "numpy==2.4.6" "safetensors==0.8.0")
 
 install_python_checks() {
   local pydeps="$repo/.pydeps" stamp="$repo/.pydeps/.cgp-packages" want="${PY_CHECK_PACKAGES[*]}"

@@ -1,0 +1,30 @@
+//! Training infrastructure shared by every method: the sequence sampler over demo datasets
+//! ([`sampler`], [`loader`]), the EMA copy ([`ema`]), the AdamW settings and cosine LR
+//! schedule ([`schedule`]), atomic safetensors checkpoints ([`checkpoint`], [`manager`]),
+//! the JSONL loss log ([`log`]) and a portable seeded RNG ([`rng`]).
+//!
+//! Bit-exact resume rests on three things saved in every checkpoint: the weights and burn's
+//! optimizer state (with the parameters' ids), the loader position (epoch orders depend
+//! only on `(seed, epoch)`), and per-step seeding: the trainer calls
+//! `device.seed(rng::derive_seed(seed, step))` before drawing the noise of `step`, so no
+//! backend RNG state has to be saved.
+
+pub mod checkpoint;
+pub mod ema;
+pub mod loader;
+pub mod log;
+pub mod manager;
+pub mod rng;
+pub mod sampler;
+pub mod schedule;
+
+pub use checkpoint::{Checkpoint, CheckpointError, CheckpointMeta, CheckpointWriter, TrainState};
+pub use ema::{Ema, EmaConfig, EmaMismatch};
+pub use loader::{Batch, BatchArray, BatchLoader, LoaderState, SamplerConfig, SequenceSampler};
+pub use log::{LogError, LossLog, LossRecord, check_finite};
+pub use manager::CheckpointManager;
+pub use rng::{SplitMix64, derive_seed};
+pub use sampler::{
+    Column, ReplayArray, ReplayData, SampleIndex, SamplerError, create_indices, val_mask,
+};
+pub use schedule::{CosineWithWarmup, OptimizerSettings};
