@@ -6,4 +6,6 @@
 pub mod backend;
 pub mod diffusion;
 pub mod normalizer;
+pub mod profile;
+pub mod train;
 pub mod unet;

@@ -1,0 +1,448 @@
+//! Training profiles: every size the models and the trainer need, in one serde struct read
+//! from TOML (`policy/profiles/paper.toml`, `policy/profiles/cpu.toml`, or a user file).
+//! Unknown and missing fields are errors that name the field; [`Profile::validate`] checks
+//! the sizes fit together and names the field at fault.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::train::{EmaConfig, OptimizerSettings};
+
+/// The built-in `paper` profile (diffusion_policy / paper sizes).
+pub const PAPER_TOML: &str = include_str!("../profiles/paper.toml");
+/// The built-in `cpu` profile (about an hour of training on 2 cores).
+pub const CPU_TOML: &str = include_str!("../profiles/cpu.toml");
+
+/// A bad profile, named.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ProfileError {
+    /// The file could not be read.
+    #[error("profile {source_name}: {error}")]
+    Io {
+        /// The file.
+        source_name: String,
+        /// The cause.
+        error: std::io::Error,
+    },
+    /// TOML syntax, an unknown, missing or mistyped field (toml names it and its line).
+    #[error("profile {source_name}: {message}")]
+    Parse {
+        /// The file or built-in name.
+        source_name: String,
+        /// toml's message.
+        message: String,
+    },
+    /// Sizes that do not fit together.
+    #[error("profile {source_name}: field {field}: {reason}")]
+    Invalid {
+        /// The file or built-in name.
+        source_name: String,
+        /// Dotted field path.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// No built-in profile of that name.
+    #[error("no built-in profile {0:?} (built-in: paper, cpu)")]
+    Unknown(String),
+}
+
+/// Horizons (paper Table of task specs: T = 16, T_o = 2, T_a = 8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HorizonProfile {
+    /// Prediction horizon T.
+    pub horizon: usize,
+    /// Observation steps T_o.
+    pub n_obs_steps: usize,
+    /// Executed steps T_a.
+    pub n_action_steps: usize,
+}
+
+/// DDPM training / DDIM inference (diffusion_policy: 100 steps, squaredcos_cap_v2, ε).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiffusionProfile {
+    /// DDPM training timesteps.
+    pub train_timesteps: usize,
+    /// DDIM inference steps (paper: 8).
+    pub inference_steps: usize,
+}
+
+/// ConditionalUnet1D sizes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UnetProfile {
+    /// Channels per level.
+    pub down_dims: Vec<usize>,
+    /// Residual-block kernel size.
+    pub kernel_size: usize,
+    /// GroupNorm groups.
+    pub n_groups: usize,
+    /// Diffusion-step embedding width.
+    pub step_embed_dim: usize,
+}
+
+/// Per-camera ResNet-18-style encoder with GroupNorm and spatial-softmax keypoints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VisionProfile {
+    /// Stem and stage widths (ResNet-18: 64, 128, 256, 512).
+    pub widths: Vec<usize>,
+    /// Basic blocks per stage (ResNet-18: 2, 2, 2, 2).
+    pub blocks_per_stage: Vec<usize>,
+    /// Spatial-softmax keypoints (diffusion_policy: 32).
+    pub num_keypoints: usize,
+    /// Camera image H × W in the dataset (sim).
+    pub image_size: [usize; 2],
+    /// Images are average-pooled by this factor before cropping (1 = full size).
+    pub downsample: usize,
+    /// Random-crop H × W (training) / centre crop (inference), after downsampling.
+    pub crop_size: [usize; 2],
+    /// Camera image H × W of the real-robot (Digit360) tasks.
+    pub real_image_size: [usize; 2],
+    /// Crop H × W for the real-robot tasks, after downsampling.
+    pub real_crop_size: [usize; 2],
+}
+
+/// A KL-regularised tactile VAE.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VaeProfile {
+    /// Encoder stage widths (the decoder mirrors them).
+    pub widths: Vec<usize>,
+    /// Latent size (per sensor for Digit360).
+    pub latent_dim: usize,
+    /// Weight of the KL term.
+    pub kl_weight: f64,
+}
+
+/// Tactile observation encoder (the VAE encoder's template, its own weights).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TactileEncoderProfile {
+    /// Stage widths.
+    pub widths: Vec<usize>,
+    /// Output feature size (per sensor for Digit360).
+    pub feature_dim: usize,
+    /// Heads of the cross-sensor self-attention (Digit360).
+    pub attention_heads: usize,
+}
+
+/// The contact-consistency mapping M_φ.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MappingProfile {
+    /// Widths of its own ResNet1D tactile re-encoder (tactile arrays).
+    pub encoder_widths: Vec<usize>,
+    /// Re-encoded tactile feature size.
+    pub feature_dim: usize,
+    /// Hidden widths of the MLP head.
+    pub mlp_widths: Vec<usize>,
+}
+
+/// Optimisation, EMA, lengths and checkpointing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainProfile {
+    /// Batch size.
+    pub batch_size: usize,
+    /// AdamW settings.
+    pub optimizer: OptimizerSettings,
+    /// Linear warm-up steps of the cosine schedule.
+    pub warmup_steps: u64,
+    /// EMA settings.
+    pub ema: EmaConfig,
+    /// Steps of the tactile-VAE stage (CGP).
+    pub vae_steps: u64,
+    /// Steps of the mapping stage (CGP).
+    pub mapping_steps: u64,
+    /// Steps of the diffusion stage.
+    pub diffusion_steps: u64,
+    /// Checkpoint every this many steps.
+    pub checkpoint_every: u64,
+    /// Checkpoints kept.
+    pub checkpoint_keep: usize,
+    /// Fraction of episodes held out for validation.
+    pub val_ratio: f64,
+    /// Base seed.
+    pub seed: u64,
+}
+
+/// A full profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Profile {
+    /// Profile name, recorded in checkpoints.
+    pub name: String,
+    /// Horizons.
+    pub horizon: HorizonProfile,
+    /// Diffusion schedule.
+    pub diffusion: DiffusionProfile,
+    /// U-Net.
+    pub unet: UnetProfile,
+    /// Camera encoders.
+    pub vision: VisionProfile,
+    /// VAE for the 748 × 3 tactile arrays.
+    pub tactile_array_vae: VaeProfile,
+    /// VAE for the Digit360 images (per sensor).
+    pub digit_vae: VaeProfile,
+    /// Tactile observation encoder.
+    pub tactile_encoder: TactileEncoderProfile,
+    /// Contact-consistency mapping.
+    pub mapping: MappingProfile,
+    /// Training.
+    pub train: TrainProfile,
+}
+
+impl Profile {
+    /// A built-in profile: `paper` or `cpu`.
+    ///
+    /// # Errors
+    /// [`ProfileError::Unknown`], or a parse/validation error (a bug in the shipped file).
+    pub fn builtin(name: &str) -> Result<Self, ProfileError> {
+        match name {
+            "paper" => Self::from_toml_str(PAPER_TOML, "paper.toml"),
+            "cpu" => Self::from_toml_str(CPU_TOML, "cpu.toml"),
+            other => Err(ProfileError::Unknown(other.to_owned())),
+        }
+    }
+
+    /// A built-in profile by name, or else the TOML file at that path.
+    ///
+    /// # Errors
+    /// As [`Self::load`].
+    pub fn by_name_or_path(name_or_path: &str) -> Result<Self, ProfileError> {
+        match Self::builtin(name_or_path) {
+            Err(ProfileError::Unknown(_)) => Self::load(name_or_path),
+            other => other,
+        }
+    }
+
+    /// Reads and validates the TOML file `path`.
+    ///
+    /// # Errors
+    /// [`ProfileError`] naming the file and the field.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ProfileError> {
+        let path = path.as_ref();
+        let source_name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|error| ProfileError::Io {
+            source_name: source_name.clone(),
+            error,
+        })?;
+        Self::from_toml_str(&text, &source_name)
+    }
+
+    /// Parses and validates TOML text; `source_name` labels errors.
+    ///
+    /// # Errors
+    /// [`ProfileError::Parse`] (toml names the field and line) or [`ProfileError::Invalid`].
+    pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self, ProfileError> {
+        let profile: Self = toml::from_str(text).map_err(|e| ProfileError::Parse {
+            source_name: source_name.to_owned(),
+            message: e.to_string(),
+        })?;
+        profile.validate(source_name)?;
+        Ok(profile)
+    }
+
+    /// The profile as TOML.
+    ///
+    /// # Errors
+    /// [`ProfileError::Parse`] if toml cannot represent a value.
+    pub fn to_toml_string(&self) -> Result<String, ProfileError> {
+        toml::to_string(self).map_err(|e| ProfileError::Parse {
+            source_name: self.name.clone(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Checks that the sizes fit together.
+    ///
+    /// # Errors
+    /// [`ProfileError::Invalid`] naming the first bad field.
+    pub fn validate(&self, source_name: &str) -> Result<(), ProfileError> {
+        let bad = |field: &str, reason: String| {
+            Err(ProfileError::Invalid {
+                source_name: source_name.to_owned(),
+                field: field.to_owned(),
+                reason,
+            })
+        };
+        let h = &self.horizon;
+        if h.n_obs_steps == 0 || h.n_obs_steps > h.horizon {
+            return bad(
+                "horizon.n_obs_steps",
+                format!("{} is not in 1..={}", h.n_obs_steps, h.horizon),
+            );
+        }
+        if h.n_action_steps == 0 || h.n_obs_steps - 1 + h.n_action_steps > h.horizon {
+            return bad(
+                "horizon.n_action_steps",
+                format!(
+                    "{}: T_o − 1 + T_a must fit in T = {}",
+                    h.n_action_steps, h.horizon
+                ),
+            );
+        }
+        let levels = self.unet.down_dims.len();
+        if levels == 0 || h.horizon % (1 << (levels - 1)) != 0 {
+            return bad(
+                "unet.down_dims",
+                format!(
+                    "{levels} levels need T = {} divisible by 2^{}",
+                    h.horizon,
+                    levels.max(1) - 1
+                ),
+            );
+        }
+        if let Some(d) = self
+            .unet
+            .down_dims
+            .iter()
+            .find(|d| **d % self.unet.n_groups.max(1) != 0 || self.unet.n_groups == 0)
+        {
+            return bad(
+                "unet.n_groups",
+                format!("{} does not divide width {d}", self.unet.n_groups),
+            );
+        }
+        if self.diffusion.inference_steps == 0
+            || self.diffusion.inference_steps > self.diffusion.train_timesteps
+        {
+            return bad(
+                "diffusion.inference_steps",
+                format!(
+                    "{} is not in 1..={}",
+                    self.diffusion.inference_steps, self.diffusion.train_timesteps
+                ),
+            );
+        }
+        self.validate_vision(source_name)?;
+        let t = &self.train;
+        if t.batch_size == 0 {
+            return bad("train.batch_size", "must be at least 1".into());
+        }
+        if t.checkpoint_every == 0 || t.checkpoint_keep == 0 {
+            return bad(
+                "train.checkpoint_every",
+                "checkpoint_every and checkpoint_keep must be at least 1".into(),
+            );
+        }
+        if !(0.0..1.0).contains(&t.val_ratio) {
+            return bad(
+                "train.val_ratio",
+                format!("{} is not in [0, 1)", t.val_ratio),
+            );
+        }
+        Ok(())
+    }
+
+    fn validate_vision(&self, source_name: &str) -> Result<(), ProfileError> {
+        let v = &self.vision;
+        let bad = |field: &str, reason: String| {
+            Err(ProfileError::Invalid {
+                source_name: source_name.to_owned(),
+                field: field.to_owned(),
+                reason,
+            })
+        };
+        if v.widths.len() != v.blocks_per_stage.len() || v.widths.is_empty() {
+            return bad(
+                "vision.blocks_per_stage",
+                format!(
+                    "{} stages for {} widths",
+                    v.blocks_per_stage.len(),
+                    v.widths.len()
+                ),
+            );
+        }
+        if let Some(w) = v.widths.iter().find(|w| **w % 16 != 0) {
+            return bad(
+                "vision.widths",
+                format!("{w} is not a multiple of 16 (GroupNorm groups = width / 16)"),
+            );
+        }
+        let d = v.downsample.max(1);
+        for (field, image, crop) in [
+            ("vision.crop_size", v.image_size, v.crop_size),
+            ("vision.real_crop_size", v.real_image_size, v.real_crop_size),
+        ] {
+            if crop[0] == 0 || crop[1] == 0 || crop[0] * d > image[0] || crop[1] * d > image[1] {
+                return bad(
+                    field,
+                    format!("{crop:?} does not fit in {image:?} downsampled by {d}"),
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_built_in_profiles_parse_and_round_trip_through_toml() {
+        for name in ["paper", "cpu"] {
+            let p = Profile::builtin(name).expect("built-in profile is valid");
+            assert_eq!(p.name, name);
+            let text = p.to_toml_string().expect("serialises");
+            assert_eq!(
+                Profile::from_toml_str(&text, "round trip").expect("parses"),
+                p
+            );
+        }
+        let paper = Profile::builtin("paper").expect("valid");
+        assert_eq!(paper.unet.down_dims, vec![512, 1024, 2048]);
+        assert_eq!(paper.vision.image_size, [180, 320]);
+        assert_eq!(paper.vision.real_image_size, [240, 320]);
+        assert_eq!(paper.vision.widths, vec![64, 128, 256, 512]);
+        assert_eq!(
+            (
+                paper.horizon.horizon,
+                paper.horizon.n_obs_steps,
+                paper.horizon.n_action_steps
+            ),
+            (16, 2, 8)
+        );
+        assert_eq!(paper.train.batch_size, 64);
+        assert_eq!(paper.train.optimizer, OptimizerSettings::default());
+        assert_eq!(paper.train.ema, EmaConfig::default());
+        assert!(matches!(
+            Profile::builtin("gpu"),
+            Err(ProfileError::Unknown(_))
+        ));
+    }
+
+    #[test]
+    fn a_bad_or_missing_field_is_named() {
+        let bad = CPU_TOML.replace("kernel_size = ", "kernel_sise = ");
+        let err = Profile::from_toml_str(&bad, "cpu-edited.toml").expect_err("unknown field");
+        let msg = err.to_string();
+        assert!(
+            msg.contains("cpu-edited.toml") && msg.contains("kernel_sise"),
+            "{msg}"
+        );
+        let typo = CPU_TOML.replace("batch_size = 64", "batch_size = \"64\"");
+        let msg = Profile::from_toml_str(&typo, "t.toml")
+            .expect_err("mistyped")
+            .to_string();
+        assert!(msg.contains("batch_size"), "{msg}");
+        let missing = CPU_TOML.replace("n_groups = 8\n", "");
+        let msg = Profile::from_toml_str(&missing, "m.toml")
+            .expect_err("missing")
+            .to_string();
+        assert!(msg.contains("n_groups"), "{msg}");
+        let unfit = CPU_TOML.replace("n_action_steps = 8", "n_action_steps = 16");
+        let msg = Profile::from_toml_str(&unfit, "u.toml")
+            .expect_err("too long")
+            .to_string();
+        assert!(msg.contains("horizon.n_action_steps"), "{msg}");
+        let err = Profile::load("/nonexistent/p.toml").expect_err("no file");
+        assert!(err.to_string().contains("/nonexistent/p.toml"), "{err}");
+    }
+}
