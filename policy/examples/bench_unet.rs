@@ -12,7 +12,7 @@
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{AdamWConfig, GradientsParams, Optimizer as _};
+use burn::optim::{AdamWConfig, GradientsParams};
 use burn::tensor::{Device, Distribution, Tensor};
 use cgp_policy::diffusion::{NoiseScheduler, NoiseSchedulerConfig};
 use cgp_policy::unet::{ConditionalUnet1d, ConditionalUnet1dConfig};
