@@ -86,7 +86,13 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<ExitCode> {
         width: args.camera_width,
     };
     // Fail fast on a bad task/camera set-up, before touching the output path.
-    let probe = TaskEnv::new(spec.name, &TaskEnvOptions { camera: Some(camera), control: None })?;
+    let probe = TaskEnv::new(
+        spec.name,
+        &TaskEnvOptions {
+            camera: Some(camera),
+            control: None,
+        },
+    )?;
     let meta = CollectMeta::new(&probe, args.seed, camera);
     drop(probe);
     let mut sink = if args.resume {
@@ -105,7 +111,16 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<ExitCode> {
     }
     let bar = progress_bar(args, episodes, sink.num_episodes());
     let started = Instant::now();
-    let report = drive(args, &meta, &mut sink, episodes, workers, start_attempt, max_attempts, &bar)?;
+    let report = drive(
+        args,
+        &meta,
+        &mut sink,
+        episodes,
+        workers,
+        start_attempt,
+        max_attempts,
+        &bar,
+    )?;
     bar.finish_and_clear();
     sink.finish(&report)?;
     let secs = started.elapsed().as_secs_f64();
@@ -162,7 +177,11 @@ pub struct CollectReport {
 impl CollectReport {
     /// successes / attempts.
     pub fn success_rate(&self) -> f64 {
-        if self.attempts == 0 { 0.0 } else { self.successes as f64 / self.attempts as f64 }
+        if self.attempts == 0 {
+            0.0
+        } else {
+            self.successes as f64 / self.attempts as f64
+        }
     }
 }
 

@@ -46,13 +46,17 @@ impl CollectMeta {
             cgp_env::robot::TactileKind::Digit360 => DType::U8,
         };
         let mut data = vec![
-            ArraySpec::new("state", DType::F32, &[robot.state_layout().dim()]).with_chunk_steps(512),
-            ArraySpec::new("target", DType::F32, &[robot.target_layout().dim()]).with_chunk_steps(512),
+            ArraySpec::new("state", DType::F32, &[robot.state_layout().dim()])
+                .with_chunk_steps(512),
+            ArraySpec::new("target", DType::F32, &[robot.target_layout().dim()])
+                .with_chunk_steps(512),
             ArraySpec::new("time", DType::F64, &[]).with_chunk_steps(512),
             ArraySpec::new("tactile", tactile, robot.tactile_shape).with_chunk_steps(32),
         ];
         for name in CAMERAS {
-            data.push(ArraySpec::new(&format!("{name}_image"), DType::U8, &image).with_chunk_steps(16));
+            data.push(
+                ArraySpec::new(&format!("{name}_image"), DType::U8, &image).with_chunk_steps(16),
+            );
         }
         let schema = DatasetSchema {
             data,
@@ -80,7 +84,13 @@ impl CollectMeta {
             "cgp_version": env!("CARGO_PKG_VERSION"),
             "mujoco_version": cgp_env::MUJOCO_VERSION,
         });
-        Self { task: spec.name.to_owned(), seed, camera, schema, attrs }
+        Self {
+            task: spec.name.to_owned(),
+            seed,
+            camera,
+            schema,
+            attrs,
+        }
     }
 }
 
@@ -108,11 +118,17 @@ impl Sink {
     /// An existing or unwritable path, named.
     pub fn create(path: &Path, meta: &CollectMeta) -> anyhow::Result<Self> {
         if path.exists() {
-            bail!("{} already exists; pass --resume to continue that collection, or choose another --out", path.display());
+            bail!(
+                "{} already exists; pass --resume to continue that collection, or choose another --out",
+                path.display()
+            );
         }
         let writer = DatasetWriter::create(path, meta.schema.clone(), meta.attrs.clone())
             .with_context(|| format!("creating dataset {}", path.display()))?;
-        Ok(Self { writer, next_attempt: 0 })
+        Ok(Self {
+            writer,
+            next_attempt: 0,
+        })
     }
 
     /// Reopens `path` to continue its collection, which must have the same task, seed,
@@ -121,7 +137,8 @@ impl Sink {
     /// # Errors
     /// A missing, corrupt or mismatching dataset, named.
     pub fn resume(path: &Path, meta: &CollectMeta) -> anyhow::Result<Self> {
-        let existing = Dataset::open(path).with_context(|| format!("--resume: opening {}", path.display()))?;
+        let existing =
+            Dataset::open(path).with_context(|| format!("--resume: opening {}", path.display()))?;
         let attrs = existing.attrs();
         for key in ["task", "seed", "camera", "robot"] {
             let (found, want) = (attrs.get(key), meta.attrs.get(key));
@@ -135,11 +152,17 @@ impl Sink {
             }
         }
         let attempts = existing.read_meta("attempt_index")?;
-        let next_attempt = attempts.as_i64().and_then(|a| a.last().copied()).map_or(0, |a| a.unsigned_abs() + 1);
+        let next_attempt = attempts
+            .as_i64()
+            .and_then(|a| a.last().copied())
+            .map_or(0, |a| a.unsigned_abs() + 1);
         drop(existing);
         let writer = DatasetWriter::resume(path, &meta.schema)
             .with_context(|| format!("--resume: reopening {}", path.display()))?;
-        Ok(Self { writer, next_attempt })
+        Ok(Self {
+            writer,
+            next_attempt,
+        })
     }
 
     /// Committed episodes.
@@ -158,9 +181,12 @@ impl Sink {
     /// A record that does not fit the schema, or an I/O failure.
     pub fn append(&mut self, attempt: u64, record: &EpisodeRecord) -> anyhow::Result<()> {
         let episode = to_episode(attempt, record)?;
-        self.writer
-            .append_episode(&episode)
-            .with_context(|| format!("appending attempt {attempt} to {}", self.writer.path().display()))?;
+        self.writer.append_episode(&episode).with_context(|| {
+            format!(
+                "appending attempt {attempt} to {}",
+                self.writer.path().display()
+            )
+        })?;
         self.next_attempt = attempt + 1;
         Ok(())
     }
@@ -193,10 +219,16 @@ pub fn to_episode(attempt: u64, record: &EpisodeRecord) -> anyhow::Result<Episod
     let mut episode = Episode::new(record.steps)
         .with_data("state", ArrayData::F32(record.state.clone()))
         .with_data("target", ArrayData::F32(record.target.clone()))
-        .with_data("time", ArrayData::F64(record.time_secs.iter().map(|t| t - t0).collect()))
+        .with_data(
+            "time",
+            ArrayData::F64(record.time_secs.iter().map(|t| t - t0).collect()),
+        )
         .with_data("tactile", tactile)
         .with_meta("episode_seed", ArrayData::U64(vec![record.episode_seed]))
-        .with_meta("attempt_index", ArrayData::I64(vec![i64::try_from(attempt)?]));
+        .with_meta(
+            "attempt_index",
+            ArrayData::I64(vec![i64::try_from(attempt)?]),
+        );
     for (name, images) in CAMERAS.iter().zip(&record.images) {
         episode = episode.with_data(&format!("{name}_image"), ArrayData::U8(images.clone()));
     }

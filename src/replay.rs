@@ -56,13 +56,24 @@ struct Columns {
 /// A missing or corrupt dataset (naming the array), an episode out of range, an
 /// unknown robot, or an unwritable output.
 pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
-    let ds = Dataset::open(&args.data).with_context(|| format!("opening {}", args.data.display()))?;
+    let ds =
+        Dataset::open(&args.data).with_context(|| format!("opening {}", args.data.display()))?;
     let n = ds.num_episodes();
     if args.episode >= n {
-        bail!("--episode {} is out of range: {} holds {n} episodes (0..{n})", args.episode, args.data.display());
+        bail!(
+            "--episode {} is out of range: {} holds {n} episodes (0..{n})",
+            args.episode,
+            args.data.display()
+        );
     }
-    let robot_name = ds.attrs().get("robot").and_then(|v| v.as_str()).unwrap_or_default().to_owned();
-    let robot = robot_spec(&robot_name).map_err(|e| anyhow::anyhow!("{}: attribute robot: {e}", args.data.display()))?;
+    let robot_name = ds
+        .attrs()
+        .get("robot")
+        .and_then(|v| v.as_str())
+        .unwrap_or_default()
+        .to_owned();
+    let robot = robot_spec(&robot_name)
+        .map_err(|e| anyhow::anyhow!("{}: attribute robot: {e}", args.data.display()))?;
     let cols = read_columns(&ds, ds.episode_range(args.episode)?)?;
     if let Some(dir) = args.rrd.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -90,7 +101,10 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
         args.episode,
         args.data.display()
     );
-    println!("open it with the matching viewer: pip install rerun-sdk==0.36.0 && rerun {}", args.rrd.display());
+    println!(
+        "open it with the matching viewer: pip install rerun-sdk==0.36.0 && rerun {}",
+        args.rrd.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -108,14 +122,25 @@ fn read_columns(ds: &Dataset, range: Range<usize>) -> anyhow::Result<Columns> {
     let info = ds.array_info(&image_keys[0])?;
     let (height, width) = match info.shape.as_slice() {
         [_, h, w, 3] => (*h, *w),
-        other => bail!("data/{} has shape {other:?}, expected [N, H, W, 3]", image_keys[0]),
+        other => bail!(
+            "data/{} has shape {other:?}, expected [N, H, W, 3]",
+            image_keys[0]
+        ),
     };
     let mut images = Vec::new();
     for key in &image_keys {
         let data = ds.read_rows(key, range.clone())?;
-        images.push(data.as_u8().map(<[u8]>::to_vec).with_context(|| format!("data/{key} is not uint8"))?);
+        images.push(
+            data.as_u8()
+                .map(<[u8]>::to_vec)
+                .with_context(|| format!("data/{key} is not uint8"))?,
+        );
     }
-    let time = ds.read_rows("time", range.clone())?.as_f64().map(<[f64]>::to_vec).context("data/time is not float64")?;
+    let time = ds
+        .read_rows("time", range.clone())?
+        .as_f64()
+        .map(<[f64]>::to_vec)
+        .context("data/time is not float64")?;
     Ok(Columns {
         steps: range.len(),
         state: f32s("state")?,
@@ -147,13 +172,20 @@ impl TaxelHand {
     }
 
     /// Taxel positions and world forces at step `t`.
-    fn place(&mut self, state: &[f64], forces: &[f32]) -> anyhow::Result<(Vec<Vector3<f64>>, Vec<Vector3<f64>>)> {
+    fn place(
+        &mut self,
+        state: &[f64],
+        forces: &[f32],
+    ) -> anyhow::Result<(Vec<Vector3<f64>>, Vec<Vector3<f64>>)> {
         let arm = self.env.robot().home_arm().to_vec();
         self.env.set_joint_positions(&arm, &state[7..])?;
         let (p0, q0) = self.env.robot().ee_pose(self.env.sim());
         let scratch = Isometry3::from_parts(Translation3::from(p0), q0);
         let wxyz = [state[3], state[4], state[5], state[6]];
-        let stored = Isometry3::from_parts(Translation3::new(state[0], state[1], state[2]), quat_from_wxyz(&wxyz));
+        let stored = Isometry3::from_parts(
+            Translation3::new(state[0], state[1], state[2]),
+            quat_from_wxyz(&wxyz),
+        );
         let world_from_scratch = stored * scratch.inverse();
         let frames = self.array.layout().world_frames(self.env.sim());
         let mut points = Vec::with_capacity(frames.len());
@@ -176,13 +208,22 @@ fn log_step(
 ) -> anyhow::Result<()> {
     viz::set_time(rec, cols.time[t]);
     let (sd, ad) = (robot.state_layout().dim(), robot.target_layout().dim());
-    let state: Vec<f64> = cols.state[t * sd..(t + 1) * sd].iter().map(|&v| f64::from(v)).collect();
-    let target: Vec<f64> = cols.target[t * ad..(t + 1) * ad].iter().map(|&v| f64::from(v)).collect();
+    let state: Vec<f64> = cols.state[t * sd..(t + 1) * sd]
+        .iter()
+        .map(|&v| f64::from(v))
+        .collect();
+    let target: Vec<f64> = cols.target[t * ad..(t + 1) * ad]
+        .iter()
+        .map(|&v| f64::from(v))
+        .collect();
     let frame = cols.height * cols.width * 3;
     for (name, images) in CAMERAS.iter().zip(&cols.images) {
         rec.log(
             format!("cameras/{name}"),
-            &rerun::Image::from_rgb24(images[t * frame..(t + 1) * frame].to_vec(), [cols.width as u32, cols.height as u32]),
+            &rerun::Image::from_rgb24(
+                images[t * frame..(t + 1) * frame].to_vec(),
+                [cols.width as u32, cols.height as u32],
+            ),
         )?;
     }
     match (&cols.tactile, hand) {
@@ -205,23 +246,53 @@ fn log_step(
     log_comparison(rec, robot, &state, &target)
 }
 
-fn log_comparison(rec: &RecordingStream, robot: &'static RobotSpec, state: &[f64], target: &[f64]) -> anyhow::Result<()> {
+fn log_comparison(
+    rec: &RecordingStream,
+    robot: &'static RobotSpec,
+    state: &[f64],
+    target: &[f64],
+) -> anyhow::Result<()> {
     for (i, axis) in ["x", "y", "z"].iter().enumerate() {
-        rec.log(format!("compare/ee_pos/{axis}/actual"), &rerun::Scalars::single(state[i]))?;
-        rec.log(format!("compare/ee_pos/{axis}/target"), &rerun::Scalars::single(target[i]))?;
+        rec.log(
+            format!("compare/ee_pos/{axis}/actual"),
+            &rerun::Scalars::single(state[i]),
+        )?;
+        rec.log(
+            format!("compare/ee_pos/{axis}/target"),
+            &rerun::Scalars::single(target[i]),
+        )?;
     }
     for (j, name) in robot.hand_joints.iter().enumerate() {
-        rec.log(format!("compare/hand/{name}/actual"), &rerun::Scalars::single(state[7 + j]))?;
-        rec.log(format!("compare/hand/{name}/target"), &rerun::Scalars::single(target[9 + j]))?;
+        rec.log(
+            format!("compare/hand/{name}/actual"),
+            &rerun::Scalars::single(state[7 + j]),
+        )?;
+        rec.log(
+            format!("compare/hand/{name}/target"),
+            &rerun::Scalars::single(target[9 + j]),
+        )?;
     }
     let r6: [f64; 6] = std::array::from_fn(|i| target[3 + i]);
     if let Ok(r) = rotation_from_rot6d(&r6) {
         let actual = quat_from_wxyz(&[state[3], state[4], state[5], state[6]]);
         let err = UnitQuaternion::from_rotation_matrix(&r).angle_to(&actual);
-        rec.log("compare/ee_rot_err_deg", &rerun::Scalars::single(err.to_degrees()))?;
+        rec.log(
+            "compare/ee_rot_err_deg",
+            &rerun::Scalars::single(err.to_degrees()),
+        )?;
     }
     let pt = |v: &[f64]| [v[0] as f32, v[1] as f32, v[2] as f32];
-    rec.log("world/ee/actual", &rerun::Points3D::new([pt(state)]).with_radii([0.006_f32]).with_colors([rerun::Color::from_rgb(40, 200, 80)]))?;
-    rec.log("world/ee/target", &rerun::Points3D::new([pt(target)]).with_radii([0.006_f32]).with_colors([rerun::Color::from_rgb(230, 160, 30)]))?;
+    rec.log(
+        "world/ee/actual",
+        &rerun::Points3D::new([pt(state)])
+            .with_radii([0.006_f32])
+            .with_colors([rerun::Color::from_rgb(40, 200, 80)]),
+    )?;
+    rec.log(
+        "world/ee/target",
+        &rerun::Points3D::new([pt(target)])
+            .with_radii([0.006_f32])
+            .with_colors([rerun::Color::from_rgb(230, 160, 30)]),
+    )?;
     Ok(())
 }

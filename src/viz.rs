@@ -52,7 +52,10 @@ pub fn log_taxel_forces(
     points_world: &[Vector3<f64>],
     forces_world: &[Vector3<f64>],
 ) -> rerun::RecordingStreamResult<()> {
-    let points: Vec<[f32; 3]> = points_world.iter().map(|p| p.cast::<f32>().into()).collect();
+    let points: Vec<[f32; 3]> = points_world
+        .iter()
+        .map(|p| p.cast::<f32>().into())
+        .collect();
     let colors: Vec<rerun::Color> = forces_world.iter().map(|f| force_color(f.norm())).collect();
     rec.log(
         "world/hand/taxels",
@@ -65,7 +68,10 @@ pub fn log_taxel_forces(
         .zip(forces_world)
         .filter(|(_, f)| f.norm() > 0.0)
         .map(|(p, f)| -> ([f32; 3], [f32; 3]) {
-            (p.cast::<f32>().into(), (f * ARROW_M_PER_N).cast::<f32>().into())
+            (
+                p.cast::<f32>().into(),
+                (f * ARROW_M_PER_N).cast::<f32>().into(),
+            )
         })
         .unzip();
     rec.log(

@@ -48,7 +48,18 @@ fn files(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 
 fn collect(task: &str, episodes: &str, out: &Path, workers: &str, extra: &[&str]) -> String {
     let out_s = out.to_str().expect("utf-8 path");
-    let mut args = vec!["collect", "--task", task, "--episodes", episodes, "--out", out_s, "--workers", workers, "--quiet"];
+    let mut args = vec![
+        "collect",
+        "--task",
+        task,
+        "--episodes",
+        episodes,
+        "--out",
+        out_s,
+        "--workers",
+        workers,
+        "--quiet",
+    ];
     args.extend_from_slice(extra);
     let (ok, text) = cgp(&args);
     assert!(ok, "collect failed:\n{text}");
@@ -62,25 +73,66 @@ fn one_and_two_workers_write_byte_identical_datasets() {
     collect("box-flip", "3", &one, "1", &["--seed", "11"]);
     collect("box-flip", "3", &two, "2", &["--seed", "11"]);
     let (a, b) = (files(&one), files(&two));
-    assert!(a.len() > 10, "a dataset has its arrays and chunks: {:?}", a.keys());
+    assert!(
+        a.len() > 10,
+        "a dataset has its arrays and chunks: {:?}",
+        a.keys()
+    );
     assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
     for (path, bytes) in &a {
-        assert!(bytes == &b[path], "{} differs between 1 and 2 workers", path.display());
+        assert!(
+            bytes == &b[path],
+            "{} differs between 1 and 2 workers",
+            path.display()
+        );
     }
     let ds = Dataset::open(&one).expect("opens");
     assert_eq!(ds.num_episodes(), 3);
-    ds.require(&["state", "target", "tactile", "agentview_image", "wristview_image", "time"])
-        .expect("keys");
-    assert_eq!(ds.array_info("tactile").expect("tactile").shape[1..], [748, 3]);
+    ds.require(&[
+        "state",
+        "target",
+        "tactile",
+        "agentview_image",
+        "wristview_image",
+        "time",
+    ])
+    .expect("keys");
+    assert_eq!(
+        ds.array_info("tactile").expect("tactile").shape[1..],
+        [748, 3]
+    );
     let attrs = ds.attrs();
-    for key in ["task", "robot", "seed", "control", "rates", "task_config", "cgp_version", "collection"] {
-        assert!(attrs.contains_key(key), "attribute {key} missing: {attrs:?}");
+    for key in [
+        "task",
+        "robot",
+        "seed",
+        "control",
+        "rates",
+        "task_config",
+        "cgp_version",
+        "collection",
+    ] {
+        assert!(
+            attrs.contains_key(key),
+            "attribute {key} missing: {attrs:?}"
+        );
     }
     // A replay of a stored episode.
     let rrd = dir.join("ep1.rrd");
-    let (ok, text) = cgp(&["replay", "--data", one.to_str().expect("utf-8"), "--episode", "1", "--rrd", rrd.to_str().expect("utf-8")]);
+    let (ok, text) = cgp(&[
+        "replay",
+        "--data",
+        one.to_str().expect("utf-8"),
+        "--episode",
+        "1",
+        "--rrd",
+        rrd.to_str().expect("utf-8"),
+    ]);
     assert!(ok, "{text}");
-    assert!(std::fs::metadata(&rrd).expect("written").len() > 10_000, "{text}");
+    assert!(
+        std::fs::metadata(&rrd).expect("written").len() > 10_000,
+        "{text}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -90,15 +142,44 @@ fn a_resumed_collection_equals_an_uninterrupted_one() {
     let (whole, parts) = (dir.join("whole"), dir.join("parts"));
     collect("egg", "3", &whole, "2", &[]);
     collect("egg", "2", &parts, "2", &[]);
-    let (ok, text) = cgp(&["collect", "--task", "egg", "--episodes", "3", "--out", parts.to_str().expect("utf-8"), "--quiet"]);
-    assert!(!ok && text.contains("already exists") && text.contains("--resume"), "{text}");
+    let (ok, text) = cgp(&[
+        "collect",
+        "--task",
+        "egg",
+        "--episodes",
+        "3",
+        "--out",
+        parts.to_str().expect("utf-8"),
+        "--quiet",
+    ]);
+    assert!(
+        !ok && text.contains("already exists") && text.contains("--resume"),
+        "{text}"
+    );
     collect("egg", "3", &parts, "1", &["--resume"]);
-    let (a, b) = (Dataset::open(&whole).expect("opens"), Dataset::open(&parts).expect("opens"));
+    let (a, b) = (
+        Dataset::open(&whole).expect("opens"),
+        Dataset::open(&parts).expect("opens"),
+    );
     assert_eq!(a.episode_ends(), b.episode_ends());
     for k in 0..3 {
-        assert_eq!(a.read_episode(k).expect("reads"), b.read_episode(k).expect("reads"), "episode {k}");
+        assert_eq!(
+            a.read_episode(k).expect("reads"),
+            b.read_episode(k).expect("reads"),
+            "episode {k}"
+        );
     }
-    let (ok, text) = cgp(&["collect", "--task", "box-flip", "--episodes", "4", "--out", parts.to_str().expect("utf-8"), "--resume", "--quiet"]);
+    let (ok, text) = cgp(&[
+        "collect",
+        "--task",
+        "box-flip",
+        "--episodes",
+        "4",
+        "--out",
+        parts.to_str().expect("utf-8"),
+        "--resume",
+        "--quiet",
+    ]);
     assert!(!ok && text.contains("task = \"egg\""), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -108,19 +189,62 @@ fn bad_input_is_refused_by_name() {
     let dir = scratch("bad");
     let out = dir.join("x");
     let out_s = out.to_str().expect("utf-8");
-    let (ok, text) = cgp(&["collect", "--task", "box-flop", "--episodes", "1", "--out", out_s]);
-    assert!(!ok && text.contains("box-flop") && text.contains("egg") && text.contains("box-flip"), "{text}");
-    let (ok, text) = cgp(&["collect", "--task", "egg", "--episodes", "0", "--out", out_s]);
+    let (ok, text) = cgp(&[
+        "collect",
+        "--task",
+        "box-flop",
+        "--episodes",
+        "1",
+        "--out",
+        out_s,
+    ]);
+    assert!(
+        !ok && text.contains("box-flop") && text.contains("egg") && text.contains("box-flip"),
+        "{text}"
+    );
+    let (ok, text) = cgp(&[
+        "collect",
+        "--task",
+        "egg",
+        "--episodes",
+        "0",
+        "--out",
+        out_s,
+    ]);
     assert!(!ok && text.contains("--episodes"), "{text}");
-    let (ok, text) = cgp(&["collect", "--task", "egg", "--episodes", "1", "--out", "/proc/cgp-not-writable/x"]);
+    let (ok, text) = cgp(&[
+        "collect",
+        "--task",
+        "egg",
+        "--episodes",
+        "1",
+        "--out",
+        "/proc/cgp-not-writable/x",
+    ]);
     assert!(!ok && text.contains("/proc/cgp-not-writable/x"), "{text}");
-    let (ok, text) = cgp(&["replay", "--data", out_s, "--episode", "0", "--rrd", dir.join("r.rrd").to_str().expect("utf-8")]);
+    let (ok, text) = cgp(&[
+        "replay",
+        "--data",
+        out_s,
+        "--episode",
+        "0",
+        "--rrd",
+        dir.join("r.rrd").to_str().expect("utf-8"),
+    ]);
     assert!(!ok && text.contains(out_s), "{text}");
     assert!(!out.exists(), "nothing is created on refused input");
     let (ok, text) = cgp(&["tasks", "--json"]);
     assert!(ok, "{text}");
     let tasks: serde_json::Value = serde_json::from_str(&text).expect("json");
-    let names: Vec<&str> = tasks.as_array().expect("list").iter().filter_map(|t| t["name"].as_str()).collect();
-    assert!(names.contains(&"box-flip") && names.contains(&"egg"), "{names:?}");
+    let names: Vec<&str> = tasks
+        .as_array()
+        .expect("list")
+        .iter()
+        .filter_map(|t| t["name"].as_str())
+        .collect();
+    assert!(
+        names.contains(&"box-flip") && names.contains(&"egg"),
+        "{names:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -134,7 +134,9 @@ impl DatasetWriter {
     /// [`Error::InvalidAttrs`] for a reserved key, or a store error.
     pub fn update_attrs(&mut self, key: &str, value: serde_json::Value) -> Result<()> {
         if layout::RESERVED_ATTRS.contains(&key) {
-            return Err(Error::InvalidAttrs(format!("'{key}' is reserved for the crate")));
+            return Err(Error::InvalidAttrs(format!(
+                "'{key}' is reserved for the crate"
+            )));
         }
         let store = layout::open_store(&self.path)?;
         let (mut attrs, _) = layout::read_root(&self.path, &store)?;

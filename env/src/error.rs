@@ -86,7 +86,9 @@ pub enum SimError {
         timestep_secs: f64,
     },
     /// A body that must be static (welded to the world, not mocap) is not.
-    #[error("body {name:?} is not a static body (it has joints, is mocap, or hangs off a moving body)")]
+    #[error(
+        "body {name:?} is not a static body (it has joints, is mocap, or hangs off a moving body)"
+    )]
     NotStatic {
         /// The body's name.
         name: String,

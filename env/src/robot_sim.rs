@@ -100,7 +100,10 @@ impl RobotSim {
     /// [`SimError::LengthMismatch`] naming a wrong-length vector, [`SimError::NotFinite`]
     /// for a non-finite entry; nothing is changed then.
     pub fn set_joint_positions(&mut self, arm_q: &[f64], hand_q: &[f64]) -> Result<(), SimError> {
-        let groups = [("arm_q", &self.robot.arm, arm_q), ("hand_q", &self.robot.hand, hand_q)];
+        let groups = [
+            ("arm_q", &self.robot.arm, arm_q),
+            ("hand_q", &self.robot.hand, hand_q),
+        ];
         for (name, group, q) in groups {
             if q.len() != group.len() {
                 return Err(SimError::LengthMismatch {
@@ -110,7 +113,10 @@ impl RobotSim {
                 });
             }
             if q.iter().any(|v| !v.is_finite()) {
-                return Err(SimError::NotFinite { name: name.to_owned(), value: q.to_vec() });
+                return Err(SimError::NotFinite {
+                    name: name.to_owned(),
+                    value: q.to_vec(),
+                });
             }
         }
         let data = self.sim.data_mut();

@@ -226,7 +226,10 @@ impl Sim {
     /// [`SimError::NotStatic`] naming a body that moves, [`SimError::NotFinite`] for a
     /// non-finite position.
     pub fn set_static_body_pos(&mut self, body: BodyId, pos_m: [f64; 3]) -> Result<(), SimError> {
-        let name = self.name_of::<BodyId>(body.index()).unwrap_or("?").to_owned();
+        let name = self
+            .name_of::<BodyId>(body.index())
+            .unwrap_or("?")
+            .to_owned();
         if pos_m.iter().any(|v| !v.is_finite()) {
             return Err(SimError::NotFinite {
                 name: format!("position of body {name:?}"),
@@ -253,7 +256,10 @@ impl Sim {
     /// [`SimError::NotFinite`] for a non-finite colour.
     pub fn set_geom_rgba(&mut self, geom: GeomId, rgba: [f32; 4]) -> Result<(), SimError> {
         if rgba.iter().any(|v| !v.is_finite()) {
-            let name = self.name_of::<GeomId>(geom.index()).unwrap_or("?").to_owned();
+            let name = self
+                .name_of::<GeomId>(geom.index())
+                .unwrap_or("?")
+                .to_owned();
             return Err(SimError::NotFinite {
                 name: format!("rgba of geom {name:?}"),
                 value: rgba.iter().map(|&v| f64::from(v)).collect(),

@@ -97,15 +97,33 @@ fn train_ms(size: &Size, iters: usize) -> (usize, f64) {
         .with_weight_decay(1e-6)
         .init();
     let n = TRAIN_BATCH;
-    let x0 = Tensor::<3>::random([n, HORIZON, size.input_dim], Distribution::Uniform(-1.0, 1.0), &device);
-    let cond = Tensor::<2>::random([n, size.global_cond_dim], Distribution::Normal(0.0, 1.0), &device);
+    let x0 = Tensor::<3>::random(
+        [n, HORIZON, size.input_dim],
+        Distribution::Uniform(-1.0, 1.0),
+        &device,
+    );
+    let cond = Tensor::<2>::random(
+        [n, size.global_cond_dim],
+        Distribution::Normal(0.0, 1.0),
+        &device,
+    );
     let t: Vec<usize> = (0..n).map(|i| (i * 37) % 100).collect();
     let tf: Vec<f32> = t.iter().map(|&v| v as f32).collect();
     let ms = time_ms(2, iters, || {
         let model = net.take().expect("model");
-        let eps = Tensor::<3>::random([n, HORIZON, size.input_dim], Distribution::Normal(0.0, 1.0), &device);
-        let xt = scheduler.add_noise(x0.clone(), eps.clone(), &t).expect("in range");
-        let pred = model.forward(xt, Tensor::<1>::from_floats(tf.as_slice(), &device), cond.clone());
+        let eps = Tensor::<3>::random(
+            [n, HORIZON, size.input_dim],
+            Distribution::Normal(0.0, 1.0),
+            &device,
+        );
+        let xt = scheduler
+            .add_noise(x0.clone(), eps.clone(), &t)
+            .expect("in range");
+        let pred = model.forward(
+            xt,
+            Tensor::<1>::from_floats(tf.as_slice(), &device),
+            cond.clone(),
+        );
         let diff = pred - eps;
         let loss = (diff.clone() * diff).mean();
         let grads = GradientsParams::from_grads(loss.backward(), &model);
@@ -121,9 +139,17 @@ fn ddim_ms(size: &Size, batch: usize, iters: usize) -> f64 {
     device.seed(0);
     let scheduler = NoiseScheduler::new(NoiseSchedulerConfig::new()).expect("schedule");
     let net = size.config().init(&device);
-    let cond = Tensor::<2>::random([batch, size.global_cond_dim], Distribution::Normal(0.0, 1.0), &device);
+    let cond = Tensor::<2>::random(
+        [batch, size.global_cond_dim],
+        Distribution::Normal(0.0, 1.0),
+        &device,
+    );
     time_ms(2, iters, || {
-        let mut x = Tensor::<3>::random([batch, HORIZON, size.input_dim], Distribution::Normal(0.0, 1.0), &device);
+        let mut x = Tensor::<3>::random(
+            [batch, HORIZON, size.input_dim],
+            Distribution::Normal(0.0, 1.0),
+            &device,
+        );
         for &t in scheduler.timesteps() {
             let tt = Tensor::<1>::from_floats(vec![t as f32; batch].as_slice(), &device);
             let eps = net.forward(x.clone(), tt, cond.clone());
@@ -150,8 +176,14 @@ fn main() {
         "burn flex, RAYON_NUM_THREADS={}, horizon {HORIZON}, median of {iters} warm runs",
         std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "unset".into())
     );
-    println!("{:<9} {:>9} {:<14} {:>10} {:>10} {:>7}", "size", "params", "measure", "burn ms", "torch ms", "ratio");
-    for size in sizes().iter().filter(|s| only.as_deref().is_none_or(|o| o == s.name)) {
+    println!(
+        "{:<9} {:>9} {:<14} {:>10} {:>10} {:>7}",
+        "size", "params", "measure", "burn ms", "torch ms", "ratio"
+    );
+    for size in sizes()
+        .iter()
+        .filter(|s| only.as_deref().is_none_or(|o| o == s.name))
+    {
         let (params, train) = train_ms(size, iters);
         let rows = [
             ("train_b64", train),
@@ -159,13 +191,14 @@ fn main() {
             ("ddim8_b8", ddim_ms(size, 8, iters)),
         ];
         for (measure, ms) in rows {
-            let theirs = torch
-                .as_ref()
-                .and_then(|j| j[size.name][measure].as_f64());
+            let theirs = torch.as_ref().and_then(|j| j[size.name][measure].as_f64());
             let (t, r) = theirs.map_or(("-".into(), "-".into()), |t| {
                 (format!("{t:.2}"), format!("{:.2}", ms / t))
             });
-            println!("{:<9} {:>9} {:<14} {:>10.2} {:>10} {:>7}", size.name, params, measure, ms, t, r);
+            println!(
+                "{:<9} {:>9} {:<14} {:>10.2} {:>10} {:>7}",
+                size.name, params, measure, ms, t, r
+            );
         }
     }
 }

@@ -85,7 +85,9 @@ pub struct Mapping {
 impl MappingConfig {
     /// Width of the tactile feature fed to the head.
     pub fn tactile_feature_dim(&self) -> usize {
-        self.array_encoder.as_ref().map_or(self.latent_dim, |e| e.out_dim)
+        self.array_encoder
+            .as_ref()
+            .map_or(self.latent_dim, |e| e.out_dim)
     }
 
     /// Width of the output (Δ or a).
@@ -104,7 +106,11 @@ impl MappingConfig {
         if let Some(e) = &self.array_encoder {
             e.validate()?;
         } else if self.latent_dim == 0 {
-            return Err(ModelError::Empty { module: "Mapping", field: "latent_dim", value: "0".into() });
+            return Err(ModelError::Empty {
+                module: "Mapping",
+                field: "latent_dim",
+                value: "0".into(),
+            });
         }
         Ok(())
     }
@@ -186,14 +192,24 @@ mod tests {
     #[test]
     fn array_and_latent_mappings_have_the_documented_shapes() {
         let device = Device::flex();
-        let array = MappingConfig::new(20).with_array_encoder(Some(small_encoder())).with_hidden(vec![32]);
+        let array = MappingConfig::new(20)
+            .with_array_encoder(Some(small_encoder()))
+            .with_hidden(vec![32]);
         assert!(array.validate().is_ok());
         let m = array.init(&device);
-        let out = m.forward(Tensor::zeros([2, 27], &device), Tensor::zeros([2, 748, 3], &device));
+        let out = m.forward(
+            Tensor::zeros([2, 27], &device),
+            Tensor::zeros([2, 748, 3], &device),
+        );
         assert_eq!(out.dims(), [2, 26]);
-        let latent = MappingConfig::new(16).with_hidden(vec![32]).with_output(MappingOutput::Absolute);
+        let latent = MappingConfig::new(16)
+            .with_hidden(vec![32])
+            .with_output(MappingOutput::Absolute);
         let m = latent.init(&device);
-        let out = m.forward_latent(Tensor::zeros([3, 23], &device), Tensor::zeros([3, 80], &device));
+        let out = m.forward_latent(
+            Tensor::zeros([3, 23], &device),
+            Tensor::zeros([3, 80], &device),
+        );
         assert_eq!(out.dims(), [3, 25]);
     }
 
@@ -201,11 +217,15 @@ mod tests {
     fn input_ablations_change_what_the_head_sees() {
         let device = Device::flex();
         for inputs in [MappingInputs::StateOnly, MappingInputs::TactileOnly] {
-            let m = MappingConfig::new(20).with_array_encoder(Some(small_encoder()))
+            let m = MappingConfig::new(20)
+                .with_array_encoder(Some(small_encoder()))
                 .with_hidden(vec![8])
                 .with_inputs(inputs)
                 .init(&device);
-            let out = m.forward(Tensor::zeros([1, 27], &device), Tensor::zeros([1, 748, 3], &device));
+            let out = m.forward(
+                Tensor::zeros([1, 27], &device),
+                Tensor::zeros([1, 748, 3], &device),
+            );
             assert_eq!(out.dims(), [1, 26], "{inputs:?}");
         }
     }

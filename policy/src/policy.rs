@@ -91,7 +91,10 @@ mod tests {
     fn a_nan_target_is_named() {
         let targets = vec![vec![0.0; 3], vec![0.0, f64::NAN, 0.0]];
         let err = check_finite(&targets).expect_err("nan");
-        assert_eq!(err.to_string(), "policy produced a non-finite target at step 1, entry 1");
+        assert_eq!(
+            err.to_string(),
+            "policy produced a non-finite target at step 1, entry 1"
+        );
         assert!(check_finite(&targets[..1]).is_ok());
     }
 }

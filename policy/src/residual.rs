@@ -42,11 +42,21 @@ pub fn residual_dim(n_hand: usize) -> usize {
     6 + n_hand
 }
 
-fn check(what: &'static str, v: &[f32], expected: usize, n_hand: usize) -> Result<(), ResidualError> {
+fn check(
+    what: &'static str,
+    v: &[f32],
+    expected: usize,
+    n_hand: usize,
+) -> Result<(), ResidualError> {
     if v.len() == expected {
         Ok(())
     } else {
-        Err(ResidualError::Length { what, got: v.len(), expected, n_hand })
+        Err(ResidualError::Length {
+            what,
+            got: v.len(),
+            expected,
+            n_hand,
+        })
     }
 }
 
@@ -59,7 +69,11 @@ fn rotation_of_state(state: &[f32]) -> Rotation3<f64> {
 ///
 /// # Errors
 /// [`ResidualError`] for wrong lengths or a degenerate rot6D.
-pub fn residual_from(state: &[f32], target: &[f32], n_hand: usize) -> Result<Vec<f32>, ResidualError> {
+pub fn residual_from(
+    state: &[f32],
+    target: &[f32],
+    n_hand: usize,
+) -> Result<Vec<f32>, ResidualError> {
     check("state", state, 7 + n_hand, n_hand)?;
     check("target", target, 9 + n_hand, n_hand)?;
     let r6: [f64; 6] = std::array::from_fn(|i| f64::from(target[3 + i]));
@@ -76,7 +90,11 @@ pub fn residual_from(state: &[f32], target: &[f32], n_hand: usize) -> Result<Vec
 ///
 /// # Errors
 /// [`ResidualError::Length`] for wrong lengths.
-pub fn target_from(state: &[f32], residual: &[f32], n_hand: usize) -> Result<Vec<f32>, ResidualError> {
+pub fn target_from(
+    state: &[f32],
+    residual: &[f32],
+    n_hand: usize,
+) -> Result<Vec<f32>, ResidualError> {
     check("state", state, 7 + n_hand, n_hand)?;
     check("residual", residual, residual_dim(n_hand), n_hand)?;
     let omega = Vector3::new(residual[3], residual[4], residual[5]).map(f64::from);
@@ -116,7 +134,11 @@ mod tests {
         let x = state(&q, n);
         let r_t = q * UnitQuaternion::from_euler_angles(0.05, -0.02, 0.1);
         let mut a = vec![0.42, -0.08, 0.97];
-        a.extend(rot6d_from_rotation(&r_t.to_rotation_matrix()).iter().map(|&v| v as f32));
+        a.extend(
+            rot6d_from_rotation(&r_t.to_rotation_matrix())
+                .iter()
+                .map(|&v| v as f32),
+        );
         a.extend((0..n).map(|j| 0.1 * j as f32 + 0.2));
         let d = residual_from(&x, &a, n).expect("valid");
         assert_eq!(d.len(), residual_dim(n));
@@ -136,14 +158,24 @@ mod tests {
         // A 0.1 rad turn about the end-effector's own z axis.
         let r_t = q * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.1);
         let mut a = vec![0.4, -0.1, 1.0];
-        a.extend(rot6d_from_rotation(&r_t.to_rotation_matrix()).iter().map(|&v| v as f32));
+        a.extend(
+            rot6d_from_rotation(&r_t.to_rotation_matrix())
+                .iter()
+                .map(|&v| v as f32),
+        );
         let d = residual_from(&x, &a, 0).expect("valid");
-        assert!((d[3]).abs() < 1e-6 && (d[4]).abs() < 1e-6 && (d[5] - 0.1).abs() < 1e-6, "{d:?}");
+        assert!(
+            (d[3]).abs() < 1e-6 && (d[4]).abs() < 1e-6 && (d[5] - 0.1).abs() < 1e-6,
+            "{d:?}"
+        );
     }
 
     #[test]
     fn wrong_lengths_are_named() {
         let err = residual_from(&[0.0; 5], &[0.0; 29], 20).expect_err("short state");
-        assert!(err.to_string().contains("state has 5 values, expected 27"), "{err}");
+        assert!(
+            err.to_string().contains("state has 5 values, expected 27"),
+            "{err}"
+        );
     }
 }

@@ -19,10 +19,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let seed = episode_seed(0, index);
         let rec = rollout_demo(&mut env, seed, false)?;
         successes += usize::from(rec.outcome.success);
-        let why = rec.outcome.failure.as_ref().map(ToString::to_string).unwrap_or_default();
+        let why = rec
+            .outcome
+            .failure
+            .as_ref()
+            .map(ToString::to_string)
+            .unwrap_or_default();
         println!(
             "attempt {index:4}: {} after {:5.1} s  {}  metrics {}",
-            if rec.outcome.success { "SUCCESS" } else { "failed " },
+            if rec.outcome.success {
+                "SUCCESS"
+            } else {
+                "failed "
+            },
             rec.outcome.duration_secs,
             why,
             rec.outcome.metrics

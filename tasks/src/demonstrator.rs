@@ -86,7 +86,10 @@ impl WaypointScript {
             from = &w.target;
             t0 = t1;
         }
-        (self.last().clone(), self.waypoints.last().map_or("start", |w| w.name))
+        (
+            self.last().clone(),
+            self.waypoints.last().map_or("start", |w| w.name),
+        )
     }
 }
 
@@ -95,7 +98,10 @@ pub fn lerp_target(a: &Target, b: &Target, s: f64) -> Target {
     let s = s.clamp(0.0, 1.0);
     Target {
         ee_pos: a.ee_pos.lerp(&b.ee_pos, s),
-        ee_quat: a.ee_quat.try_slerp(&b.ee_quat, s, 1e-9).unwrap_or(b.ee_quat),
+        ee_quat: a
+            .ee_quat
+            .try_slerp(&b.ee_quat, s, 1e-9)
+            .unwrap_or(b.ee_quat),
         hand_qpos: a
             .hand_qpos
             .iter()

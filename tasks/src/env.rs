@@ -68,9 +68,13 @@ impl TaskEnv {
     /// As [`TaskEnv::new`].
     pub fn with_task(mut task: Box<dyn Task>, options: &TaskEnvOptions) -> Result<Self, TaskError> {
         let spec = task.spec();
-        let robot = robot_spec(spec.robot).map_err(cgp_env::robot::RobotError::from)
+        let robot = robot_spec(spec.robot)
+            .map_err(cgp_env::robot::RobotError::from)
             .map_err(cgp_env::RobotSimError::from)?;
-        let control = options.control.clone().unwrap_or_else(robot.default_control);
+        let control = options
+            .control
+            .clone()
+            .unwrap_or_else(robot.default_control);
         let sim = Sim::from_file(assets_dir().join("scenes").join(spec.scene_file))?;
         let env = RobotSim::new(sim, robot, control)?;
         task.bind(&env)?;
@@ -187,7 +191,10 @@ impl TaskEnv {
         let limit = self.spec().episode_secs;
         if self.elapsed_secs() >= limit - 1e-9 {
             let why = self.task.shortfall(&self.env);
-            return Status::Failed(Failure::new("timeout", format!("{limit} s limit reached: {why}")));
+            return Status::Failed(Failure::new(
+                "timeout",
+                format!("{limit} s limit reached: {why}"),
+            ));
         }
         Status::Running
     }

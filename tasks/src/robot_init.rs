@@ -55,10 +55,18 @@ pub fn randomize_robot(
     rng: &mut TaskRng,
     task: &'static str,
 ) -> Result<InitialRobot, TaskError> {
-    let mut sym = |r: f64| if r > 0.0 { rng.random_range(-r..=r) } else { 0.0 };
+    let mut sym = |r: f64| {
+        if r > 0.0 {
+            rng.random_range(-r..=r)
+        } else {
+            0.0
+        }
+    };
     let offset_m = init.pos_m.map(&mut sym);
     let yaw_rad = sym(init.yaw_rad);
-    let hand_offset_rad: Vec<f64> = (0..env.robot().hand.len()).map(|_| sym(init.hand_rad)).collect();
+    let hand_offset_rad: Vec<f64> = (0..env.robot().hand.len())
+        .map(|_| sym(init.hand_rad))
+        .collect();
 
     let robot = env.robot().clone();
     let (pos, quat) = robot.ee_pose(env.sim());
@@ -72,7 +80,13 @@ pub fn randomize_robot(
         .map(|((q, d), r)| (q + d).clamp(r[0], r[1]))
         .collect();
     let mut kin = Kinematics::new(env.sim(), &robot)?;
-    let ik = kin.solve_arm_pose(robot.home_arm(), &hand_q, &goal_pos, &goal_quat, &IkConfig::default());
+    let ik = kin.solve_arm_pose(
+        robot.home_arm(),
+        &hand_q,
+        &goal_pos,
+        &goal_quat,
+        &IkConfig::default(),
+    );
     if !ik.converged {
         return Err(TaskError::Reset {
             task,

@@ -59,7 +59,11 @@ pub struct EpisodeRecord {
 ///
 /// # Errors
 /// [`TaskError`] when the episode cannot be reset or a sensor fails.
-pub fn rollout_demo(env: &mut TaskEnv, episode_seed: u64, sensors: bool) -> Result<EpisodeRecord, TaskError> {
+pub fn rollout_demo(
+    env: &mut TaskEnv,
+    episode_seed: u64,
+    sensors: bool,
+) -> Result<EpisodeRecord, TaskError> {
     env.reset(episode_seed)?;
     let mut demo = env.demonstrator(episode_seed);
     let mut rec = EpisodeRecord {
@@ -86,7 +90,8 @@ pub fn rollout_demo(env: &mut TaskEnv, episode_seed: u64, sensors: bool) -> Resu
             Err(TaskError::Sim(_)) => env.env().controller().target().clone(),
             Err(e) => return Err(e),
         };
-        rec.target.extend(applied.to_action().iter().map(|&v| v as f32));
+        rec.target
+            .extend(applied.to_action().iter().map(|&v| v as f32));
         rec.steps += 1;
     }
     let (success, failure) = match env.status() {
@@ -104,9 +109,14 @@ pub fn rollout_demo(env: &mut TaskEnv, episode_seed: u64, sensors: bool) -> Resu
     Ok(rec)
 }
 
-fn record_observation(env: &mut TaskEnv, rec: &mut EpisodeRecord, sensors: bool) -> Result<(), TaskError> {
+fn record_observation(
+    env: &mut TaskEnv,
+    rec: &mut EpisodeRecord,
+    sensors: bool,
+) -> Result<(), TaskError> {
     if !sensors {
-        rec.state.extend(env.env().state().iter().map(|&v| v as f32));
+        rec.state
+            .extend(env.env().state().iter().map(|&v| v as f32));
         rec.time_secs.push(env.env().sim().time_secs());
         return Ok(());
     }

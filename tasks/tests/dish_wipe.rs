@@ -36,12 +36,16 @@ fn move_sponge(task: &DishWipe, e: &mut TaskEnv, to_xy: [f64; 2], lift_m: f64) {
     let sim = e.env_mut().sim_mut();
     let model = sim.model();
     let nflexnode = usize::try_from(model.ffi().nflexnode).unwrap_or(0);
-    let bodies: Vec<usize> = (0..nflexnode).map(|n| model.flex_nodebodyid()[n] as usize).collect();
+    let bodies: Vec<usize> = (0..nflexnode)
+        .map(|n| model.flex_nodebodyid()[n] as usize)
+        .collect();
     let adrs: Vec<usize> = bodies
         .iter()
         .flat_map(|&b| {
             let a = model.body_jntadr()[b] as usize;
-            (a..a + 3).map(|j| model.jnt_qposadr()[j] as usize).collect::<Vec<_>>()
+            (a..a + 3)
+                .map(|j| model.jnt_qposadr()[j] as usize)
+                .collect::<Vec<_>>()
         })
         .collect();
     let dx = to_xy[0] - layout.sponge[0];
@@ -60,24 +64,46 @@ fn success_needs_clean_dish_and_sponge_set_aside() {
     let (mut task, mut e) = bound_task(seed);
     settle(&mut task, &mut e, 50);
     assert!(!task.success(e.env()), "dirty at the start");
-    assert!(task.shortfall(e.env()).starts_with("dirty"), "{}", task.shortfall(e.env()));
+    assert!(
+        task.shortfall(e.env()).starts_with("dirty"),
+        "{}",
+        task.shortfall(e.env())
+    );
     task.clear_all(e.env_mut());
-    assert!(task.success(e.env()), "clean and set aside: {}", task.shortfall(e.env()));
+    assert!(
+        task.success(e.env()),
+        "clean and set aside: {}",
+        task.shortfall(e.env())
+    );
     assert!(task.failure(e.env()).is_none());
 
     // Sponge left on the dish (clean): not a success.
     let dish = task.layout().dish;
     move_sponge(&task, &mut e, [dish[0], dish[1]], 0.015);
     settle(&mut task, &mut e, 150);
-    assert!(!task.success(e.env()), "sponge on the dish must not succeed: {} {:?}", task.metrics(e.env()), task.layout());
-    assert!(task.shortfall(e.env()).starts_with("sponge left on the dish"), "{}", task.shortfall(e.env()));
+    assert!(
+        !task.success(e.env()),
+        "sponge on the dish must not succeed: {} {:?}",
+        task.metrics(e.env()),
+        task.layout()
+    );
+    assert!(
+        task.shortfall(e.env())
+            .starts_with("sponge left on the dish"),
+        "{}",
+        task.shortfall(e.env())
+    );
 
     // The sponge resting on the dish under its own weight clears no dirt.
     let (mut task2, mut e2) = bound_task(seed);
     let dish = task2.layout().dish;
     move_sponge(&task2, &mut e2, [dish[0], dish[1]], 0.015);
     settle(&mut task2, &mut e2, 150);
-    assert!(task2.cleared_fraction() < 0.05, "resting sponge cleaned {}", task2.cleared_fraction());
+    assert!(
+        task2.cleared_fraction() < 0.05,
+        "resting sponge cleaned {}",
+        task2.cleared_fraction()
+    );
 }
 
 #[test]
@@ -92,11 +118,22 @@ fn sponge_off_the_table_is_dropped() {
 
 #[test]
 fn bad_settings_are_named() {
-    let cfg = DishWipeConfig { clean_fraction: 1.5, ..DishWipeConfig::default() };
+    let cfg = DishWipeConfig {
+        clean_fraction: 1.5,
+        ..DishWipeConfig::default()
+    };
     let err = cfg.validate().expect_err("bad fraction");
     assert!(err.to_string().contains("clean_fraction"), "{err}");
-    let cfg = DishWipeConfig { clean_force_n: -1.0, ..DishWipeConfig::default() };
-    assert!(cfg.validate().expect_err("bad force").to_string().contains("clean_force_n"));
+    let cfg = DishWipeConfig {
+        clean_force_n: -1.0,
+        ..DishWipeConfig::default()
+    };
+    assert!(
+        cfg.validate()
+            .expect_err("bad force")
+            .to_string()
+            .contains("clean_force_n")
+    );
 }
 
 #[test]
@@ -108,17 +145,37 @@ fn seeds_give_different_initial_states_within_ranges_and_repeat() {
         e.reset(episode_seed(0, index)).expect("reset");
         states.push(e.env().sim().data().qpos().to_vec());
         let m = e.task().metrics(e.env());
-        let sponge = m["sponge"].as_array().expect("sponge").iter().filter_map(|v| v.as_f64()).collect::<Vec<_>>();
-        assert!(sponge[0] >= cfg.sponge_x_m[0] - 1e-3 && sponge[0] <= cfg.sponge_x_m[1] + 1e-3, "{sponge:?}");
-        assert!(sponge[1] >= cfg.sponge_y_m[0] - 1e-3 && sponge[1] <= cfg.sponge_y_m[1] + 1e-3, "{sponge:?}");
+        let sponge = m["sponge"]
+            .as_array()
+            .expect("sponge")
+            .iter()
+            .filter_map(|v| v.as_f64())
+            .collect::<Vec<_>>();
+        assert!(
+            sponge[0] >= cfg.sponge_x_m[0] - 1e-3 && sponge[0] <= cfg.sponge_x_m[1] + 1e-3,
+            "{sponge:?}"
+        );
+        assert!(
+            sponge[1] >= cfg.sponge_y_m[0] - 1e-3 && sponge[1] <= cfg.sponge_y_m[1] + 1e-3,
+            "{sponge:?}"
+        );
         let table = cgp_tasks::dish_wipe::table_top_z(e.env()).expect("table");
-        assert!((table - 0.75).abs() <= cfg.table_height_m + 1e-9, "table {table}");
+        assert!(
+            (table - 0.75).abs() <= cfg.table_height_m + 1e-9,
+            "table {table}"
+        );
     }
     assert_ne!(states[0], states[1]);
     assert_ne!(states[1], states[2]);
     e.reset(episode_seed(0, 1)).expect("reset");
     let again = e.env().sim().data().qpos().to_vec();
-    assert!(again.iter().zip(&states[1]).all(|(a, b)| a.to_bits() == b.to_bits()), "same seed, same state");
+    assert!(
+        again
+            .iter()
+            .zip(&states[1])
+            .all(|(a, b)| a.to_bits() == b.to_bits()),
+        "same seed, same state"
+    );
 }
 
 #[test]
@@ -127,6 +184,10 @@ fn demonstrator_succeeds_on_fixed_seeds() {
     // Seed 7: the sponge slips out on the way to the side and the demonstrator regrasps it.
     for index in [0_u64, 2, 7] {
         let rec = rollout_demo(&mut e, episode_seed(0, index), false).expect("rollout");
-        assert!(rec.outcome.success, "seed index {index}: {:?} {}", rec.outcome.failure, rec.outcome.metrics);
+        assert!(
+            rec.outcome.success,
+            "seed index {index}: {:?} {}",
+            rec.outcome.failure, rec.outcome.metrics
+        );
     }
 }

@@ -27,7 +27,8 @@ fn bound_task(seed: u64) -> (EggTask, RobotSim, EggShell) {
     let mut task = EggTask::default();
     task.bind(&env).expect("bind");
     env.reset_home();
-    task.reset(&mut env, &mut stream_rng(seed, Stream::Reset)).expect("reset");
+    task.reset(&mut env, &mut stream_rng(seed, Stream::Reset))
+        .expect("reset");
     let shell = EggShell::new(env.sim()).expect("egg");
     (task, env, shell)
 }
@@ -68,7 +69,9 @@ fn success_holds_after_four_seconds_in_the_hand_and_not_after_a_drop() {
     env.sim_mut().forward();
     task.after_physics_step(&mut env);
     task.after_policy_step(&env);
-    let failure = task.failure(&env).expect("a lifted egg back on the table is dropped");
+    let failure = task
+        .failure(&env)
+        .expect("a lifted egg back on the table is dropped");
     assert_eq!(failure.kind, "dropped", "{failure}");
     assert!(!task.success(&env));
 }
@@ -81,12 +84,17 @@ fn an_egg_off_the_table_is_dropped_and_a_short_hold_is_no_success() {
         task.after_physics_step(&mut env);
         task.after_policy_step(&env);
     }
-    assert!(task.failure(&env).is_none() && !task.success(&env), "1 s of holding is not 4 s");
+    assert!(
+        task.failure(&env).is_none() && !task.success(&env),
+        "1 s of holding is not 4 s"
+    );
     let quat = shell.quat(env.sim());
     shell.set_pose(env.sim_mut(), Vector3::new(0.1, 0.6, 0.3), quat);
     env.sim_mut().forward();
     task.after_physics_step(&mut env);
-    let failure = task.failure(&env).expect("an egg below the table top is dropped");
+    let failure = task
+        .failure(&env)
+        .expect("an egg below the table top is dropped");
     assert_eq!(failure.kind, "dropped", "{failure}");
     assert!(failure.detail.contains("fell off the table"), "{failure}");
     assert!(!task.success(&env));
@@ -109,7 +117,11 @@ fn crack_by_pressing(seed: u64) -> TaskEnv {
     let under_palm = ee + quat * Vector3::new(0.0, 0.0025, 0.06);
     let sim = env.env_mut().sim_mut();
     let rest_z = 0.75 + EGG_RADIUS_M + 0.0005;
-    shell.set_pose(sim, Vector3::new(under_palm.x, under_palm.y, rest_z), UnitQuaternion::identity());
+    shell.set_pose(
+        sim,
+        Vector3::new(under_palm.x, under_palm.y, rest_z),
+        UnitQuaternion::identity(),
+    );
     sim.forward();
     // palm face 0.014 m below the end-effector; the egg top 2 * radius above the table
     let touch_z = 0.75 + 2.0 * EGG_RADIUS_M + 0.014;
@@ -128,11 +140,17 @@ fn crack_by_pressing(seed: u64) -> TaskEnv {
 fn pressing_on_the_egg_cracks_it_and_the_shell_falls_apart() {
     let mut env = crack_by_pressing(episode_seed(7, 2));
     let Status::Failed(failure) = env.status().clone() else {
-        panic!("pressing the palm down did not crack the egg: {:?} {}", env.status(), env.task().metrics(env.env()));
+        panic!(
+            "pressing the palm down did not crack the egg: {:?} {}",
+            env.status(),
+            env.task().metrics(env.env())
+        );
     };
     assert_eq!(failure.kind, "cracked", "{failure}");
     // crushed between the palm and the table (the table's reaction also carries the weight)
-    let by_press = ["rl_dg_palm", "table"].iter().any(|b| failure.detail.starts_with(b));
+    let by_press = ["rl_dg_palm", "table"]
+        .iter()
+        .any(|b| failure.detail.starts_with(b));
     assert!(by_press, "{failure}");
     let shell = EggShell::new(env.env().sim()).expect("egg");
     assert!(!shell.intact(env.env().sim()));
@@ -142,7 +160,10 @@ fn pressing_on_the_egg_cracks_it_and_the_shell_falls_apart() {
         env.step(hold.clone()).expect("step");
     }
     let spread = shell.spread_m(env.env().sim());
-    assert!(spread > 0.005, "fragments only {spread:.4} m apart after cracking");
+    assert!(
+        spread > 0.005,
+        "fragments only {spread:.4} m apart after cracking"
+    );
     assert!(!env.task().success(env.env()));
 }
 
@@ -161,11 +182,26 @@ fn seeds_vary_the_initial_state_within_range_and_repeat_bitwise() {
         let sim = env.env().sim();
         let shell = EggShell::new(sim).expect("egg");
         let c = shell.centre(sim);
-        assert!((config.egg_x_m[0]..=config.egg_x_m[1]).contains(&c.x), "egg x {}", c.x);
-        assert!((config.egg_y_m[0]..=config.egg_y_m[1]).contains(&c.y), "egg y {}", c.y);
-        assert!((c.z - (0.75 + EGG_RADIUS_M + 0.0005)).abs() < 1e-9, "egg z {}", c.z);
+        assert!(
+            (config.egg_x_m[0]..=config.egg_x_m[1]).contains(&c.x),
+            "egg x {}",
+            c.x
+        );
+        assert!(
+            (config.egg_y_m[0]..=config.egg_y_m[1]).contains(&c.y),
+            "egg y {}",
+            c.y
+        );
+        assert!(
+            (c.z - (0.75 + EGG_RADIUS_M + 0.0005)).abs() < 1e-9,
+            "egg z {}",
+            c.z
+        );
         let axis = shell.quat(sim) * Vector3::x();
-        assert!(axis.z.abs() < 1e-9, "the egg lies on its side: axis {axis:?}");
+        assert!(
+            axis.z.abs() < 1e-9,
+            "the egg lies on its side: axis {axis:?}"
+        );
         assert!(shell.intact(sim) && shell.spread_m(sim) < 1e-12);
         let (ee, _) = env.env().robot().ee_pose(sim);
         let off = ee - home_pos;
@@ -180,7 +216,11 @@ fn seeds_vary_the_initial_state_within_range_and_repeat_bitwise() {
         }
     }
     env.reset(episode_seed(3, 5)).expect("reset");
-    assert_eq!(env.env().sim().data().qpos(), states[5].as_slice(), "same seed, same state");
+    assert_eq!(
+        env.env().sim().data().qpos(),
+        states[5].as_slice(),
+        "same seed, same state"
+    );
 }
 
 #[test]
@@ -194,9 +234,18 @@ fn reset_after_a_crack_restores_the_egg_bitwise() {
     assert_eq!(*env.status(), Status::Running);
     let mut fresh = task_env();
     fresh.reset(seed).expect("reset");
-    assert_eq!(env.env().sim().data().qpos(), fresh.env().sim().data().qpos());
-    assert_eq!(env.env().sim().data().qvel(), fresh.env().sim().data().qvel());
-    assert_eq!(env.task().metrics(env.env()), fresh.task().metrics(fresh.env()));
+    assert_eq!(
+        env.env().sim().data().qpos(),
+        fresh.env().sim().data().qpos()
+    );
+    assert_eq!(
+        env.env().sim().data().qvel(),
+        fresh.env().sim().data().qvel()
+    );
+    assert_eq!(
+        env.task().metrics(env.env()),
+        fresh.task().metrics(fresh.env())
+    );
 }
 
 #[test]
@@ -205,11 +254,41 @@ fn bad_settings_are_rejected_by_name() {
         Err(TaskError::BadSetting { field: f, .. }) => assert_eq!(f, field),
         other => panic!("expected BadSetting {field}, got {other:?}"),
     };
-    bad(EggConfig { break_force_n: 0.0, ..EggConfig::default() }, "egg.break_force_n");
-    bad(EggConfig { hold_secs: f64::NAN, ..EggConfig::default() }, "egg.hold_secs");
-    bad(EggConfig { drop_height_m: 0.03, ..EggConfig::default() }, "egg.drop_height_m");
-    bad(EggConfig { egg_x_m: [0.6, 0.5], ..EggConfig::default() }, "egg.egg_x_m");
-    bad(EggConfig { egg_y_m: [-0.6, 0.0], ..EggConfig::default() }, "egg.egg_y_m");
+    bad(
+        EggConfig {
+            break_force_n: 0.0,
+            ..EggConfig::default()
+        },
+        "egg.break_force_n",
+    );
+    bad(
+        EggConfig {
+            hold_secs: f64::NAN,
+            ..EggConfig::default()
+        },
+        "egg.hold_secs",
+    );
+    bad(
+        EggConfig {
+            drop_height_m: 0.03,
+            ..EggConfig::default()
+        },
+        "egg.drop_height_m",
+    );
+    bad(
+        EggConfig {
+            egg_x_m: [0.6, 0.5],
+            ..EggConfig::default()
+        },
+        "egg.egg_x_m",
+    );
+    bad(
+        EggConfig {
+            egg_y_m: [-0.6, 0.0],
+            ..EggConfig::default()
+        },
+        "egg.egg_y_m",
+    );
     let json = serde_json::to_string(&EggConfig::default()).expect("serialise");
     let back: EggConfig = serde_json::from_str(&json).expect("deserialise");
     assert_eq!(back, EggConfig::default());
@@ -221,7 +300,11 @@ fn the_demonstrator_lifts_and_holds_the_egg_on_fixed_seeds() {
     let mut env = task_env();
     for index in DEMO_INDICES {
         let rec = rollout_demo(&mut env, episode_seed(0, index), false).expect("rollout");
-        assert!(rec.outcome.success, "seed index {index}: {:?} {}", rec.outcome.failure, rec.outcome.metrics);
+        assert!(
+            rec.outcome.success,
+            "seed index {index}: {:?} {}",
+            rec.outcome.failure, rec.outcome.metrics
+        );
         assert!(rec.outcome.duration_secs <= EGG.episode_secs);
     }
 }

@@ -35,7 +35,8 @@ fn reset_hand_up(env: &mut TaskEnv, seed: u64) -> Target {
 /// Applies a torque about world z to the lid (an external wrench, not the robot).
 fn twist_lid(env: &mut TaskEnv, jar: &Jar, torque_nm: f64) {
     let body = jar.lid.body.index();
-    env.env_mut().sim_mut().data_mut().xfrc_applied_mut()[body] = [0.0, 0.0, 0.0, 0.0, 0.0, torque_nm];
+    env.env_mut().sim_mut().data_mut().xfrc_applied_mut()[body] =
+        [0.0, 0.0, 0.0, 0.0, 0.0, torque_nm];
 }
 
 /// Turns the thread past its end (the task frees the lid after the next physics step).
@@ -48,7 +49,11 @@ fn unscrew_fully(env: &mut TaskEnv, jar: &Jar, hold: &Target) {
         }
     }
     twist_lid(env, jar, 0.0);
-    assert!(!jar.engaged(env.env().sim()), "turned {:.2} rad", jar.turned_rad(env.env().sim()));
+    assert!(
+        !jar.engaged(env.env().sim()),
+        "turned {:.2} rad",
+        jar.turned_rad(env.env().sim())
+    );
 }
 
 #[test]
@@ -62,7 +67,11 @@ fn the_thread_needs_torque_raises_the_lid_as_it_turns_and_lets_go_at_its_end() {
     for _ in 0..3 {
         env.step(hold.clone()).expect("step");
     }
-    assert!(jar.turned_rad(env.env().sim()).abs() < 0.01, "{}", jar.turned_rad(env.env().sim()));
+    assert!(
+        jar.turned_rad(env.env().sim()).abs() < 0.01,
+        "{}",
+        jar.turned_rad(env.env().sim())
+    );
     // above it the lid turns and rises by the pitch
     twist_lid(&mut env, &jar, 0.15);
     env.step(hold.clone()).expect("step");
@@ -71,12 +80,25 @@ fn the_thread_needs_torque_raises_the_lid_as_it_turns_and_lets_go_at_its_end() {
     assert!(turned > 0.5 && jar.engaged(sim), "turned {turned:.2} rad");
     let rise = jar.lid_pos(sim).z - (rim_z + LID_GAP_M);
     let expected = jar.pitch_m_per_rad() * turned;
-    assert!((rise - expected).abs() < 3e-4, "rose {rise:.5} m, the thread says {expected:.5} m");
-    let yaw_turned = jar.lid_quat(sim).angle_to(&UnitQuaternion::from_axis_angle(&Vector3::z_axis(), jar.yaw_rad(sim)));
-    assert!((yaw_turned - turned.rem_euclid(std::f64::consts::TAU)).abs() < 0.05, "{yaw_turned} vs {turned}");
+    assert!(
+        (rise - expected).abs() < 3e-4,
+        "rose {rise:.5} m, the thread says {expected:.5} m"
+    );
+    let yaw_turned = jar.lid_quat(sim).angle_to(&UnitQuaternion::from_axis_angle(
+        &Vector3::z_axis(),
+        jar.yaw_rad(sim),
+    ));
+    assert!(
+        (yaw_turned - turned.rem_euclid(std::f64::consts::TAU)).abs() < 0.05,
+        "{yaw_turned} vs {turned}"
+    );
     unscrew_fully(&mut env, &jar, &hold);
     assert!(jar.turned_rad(env.env().sim()) >= std::f64::consts::TAU - 1e-9);
-    assert_eq!(*env.status(), Status::Running, "an unscrewed lid on the jar is no success yet");
+    assert_eq!(
+        *env.status(),
+        Status::Running,
+        "an unscrewed lid on the jar is no success yet"
+    );
 }
 
 #[test]
@@ -87,17 +109,32 @@ fn success_when_the_freed_lid_lies_on_the_table_and_not_while_threaded() {
     let base = jar.base_pos(env.env().sim());
     // a threaded lid is no success
     assert!(!env.task().success(env.env()));
-    assert!(env.task().shortfall(env.env()).contains("lid still threaded"), "{}", env.task().shortfall(env.env()));
+    assert!(
+        env.task()
+            .shortfall(env.env())
+            .contains("lid still threaded"),
+        "{}",
+        env.task().shortfall(env.env())
+    );
     unscrew_fully(&mut env, &jar, &hold);
     let shortfall = env.task().shortfall(env.env());
-    assert!(shortfall.contains("unscrewed but not off the jar"), "{shortfall}");
+    assert!(
+        shortfall.contains("unscrewed but not off the jar"),
+        "{shortfall}"
+    );
     assert!(!env.task().success(env.env()));
     // the freed lid lying on the table beside the jar: fallen off
     let beside = Vector3::new(base.x, base.y - 0.12, base.z + 0.0245);
-    jar.lid.set_pose(env.env_mut().sim_mut(), beside, UnitQuaternion::identity());
+    jar.lid
+        .set_pose(env.env_mut().sim_mut(), beside, UnitQuaternion::identity());
     env.env_mut().sim_mut().forward();
     env.step(hold).expect("step");
-    assert_eq!(*env.status(), Status::Success, "{}", env.task().shortfall(env.env()));
+    assert_eq!(
+        *env.status(),
+        Status::Success,
+        "{}",
+        env.task().shortfall(env.env())
+    );
 }
 
 #[test]
@@ -109,7 +146,11 @@ fn a_lid_lifted_away_and_put_back_on_the_jar_is_dropped_back() {
     // lifted 3.5 cm clear of the jar, then let go over it: it lands on the rim and rests
     let rim = jar.rim_pos(env.env().sim());
     let quat = jar.lid_quat(env.env().sim());
-    jar.lid.set_pose(env.env_mut().sim_mut(), rim + Vector3::new(0.0, 0.0, 0.035), quat);
+    jar.lid.set_pose(
+        env.env_mut().sim_mut(),
+        rim + Vector3::new(0.0, 0.0, 0.035),
+        quat,
+    );
     env.env_mut().sim_mut().forward();
     for _ in 0..15 {
         env.step(hold.clone()).expect("step");
@@ -122,7 +163,10 @@ fn a_lid_lifted_away_and_put_back_on_the_jar_is_dropped_back() {
     };
     assert_eq!(failure.kind, "dropped_back", "{failure}");
     let sim = env.env().sim();
-    assert!(jar.lid_on_jar(sim) && jar.lid_off_axis_m(sim) < 0.01, "{failure}");
+    assert!(
+        jar.lid_on_jar(sim) && jar.lid_off_axis_m(sim) < 0.01,
+        "{failure}"
+    );
 }
 
 #[test]
@@ -137,7 +181,12 @@ fn a_lid_still_threaded_at_the_limit_times_out_with_its_turns() {
         panic!("expected a timeout, got {:?}", env.status());
     };
     assert_eq!(failure.kind, "timeout", "{failure}");
-    assert!(failure.detail.contains("lid still threaded: unscrewed 0.00 of 1.00 turns"), "{failure}");
+    assert!(
+        failure
+            .detail
+            .contains("lid still threaded: unscrewed 0.00 of 1.00 turns"),
+        "{failure}"
+    );
 }
 
 #[test]
@@ -150,12 +199,23 @@ fn reset_randomises_within_the_ranges_is_deterministic_and_screws_the_lid_back_o
         env.reset(episode_seed(5, index)).expect("reset");
         let sim = env.env().sim();
         let base = jar.base_pos(sim);
-        assert!((config.jar_x_m[0]..=config.jar_x_m[1]).contains(&base.x), "x {}", base.x);
-        assert!((config.jar_y_m[0]..=config.jar_y_m[1]).contains(&base.y), "y {}", base.y);
+        assert!(
+            (config.jar_x_m[0]..=config.jar_x_m[1]).contains(&base.x),
+            "x {}",
+            base.x
+        );
+        assert!(
+            (config.jar_y_m[0]..=config.jar_y_m[1]).contains(&base.y),
+            "y {}",
+            base.y
+        );
         assert!((base.z - 0.75).abs() < 1e-12, "the jar stands on the table");
         assert!(jar.engaged(sim) && jar.turned_rad(sim).abs() < 1e-12);
         let lid = jar.lid_pos(sim) - base;
-        assert!(lid.xy().norm() < 1e-9 && (lid.z - RIM_HEIGHT_M - LID_GAP_M).abs() < 1e-9, "{lid:?}");
+        assert!(
+            lid.xy().norm() < 1e-9 && (lid.z - RIM_HEIGHT_M - LID_GAP_M).abs() < 1e-9,
+            "{lid:?}"
+        );
         firsts.push((sim.data().qpos().to_vec(), base, jar.yaw_rad(sim)));
     }
     for (i, a) in firsts.iter().enumerate() {
@@ -164,7 +224,10 @@ fn reset_randomises_within_the_ranges_is_deterministic_and_screws_the_lid_back_o
         }
     }
     let yaws: Vec<f64> = firsts.iter().map(|f| f.2).collect();
-    assert!(yaws.iter().any(|y| *y < -1.0) || yaws.iter().any(|y| *y > 1.0), "{yaws:?}");
+    assert!(
+        yaws.iter().any(|y| *y < -1.0) || yaws.iter().any(|y| *y > 1.0),
+        "{yaws:?}"
+    );
     // the same seed again, after an episode that opened the jar, is bit for bit the same
     let hold = reset_hand_up(&mut env, episode_seed(5, 2));
     unscrew_fully(&mut env, &jar, &hold);
@@ -182,10 +245,34 @@ fn bad_settings_are_named() {
         other => panic!("expected a bad setting, got {other:?}"),
     };
     let d = JarOpenConfig::default;
-    assert_eq!(field_of(JarOpenConfig { thread_turns: 0.0, ..d() }), "jar_open.thread_turns");
-    assert_eq!(field_of(JarOpenConfig { thread_turns: 4.0, ..d() }), "jar_open.thread_turns");
-    assert_eq!(field_of(JarOpenConfig { jar_x_m: [0.5, 0.95], ..d() }), "jar_open.jar_x_m");
-    assert_eq!(field_of(JarOpenConfig { rest_secs: f64::NAN, ..d() }), "jar_open.rest_secs");
+    assert_eq!(
+        field_of(JarOpenConfig {
+            thread_turns: 0.0,
+            ..d()
+        }),
+        "jar_open.thread_turns"
+    );
+    assert_eq!(
+        field_of(JarOpenConfig {
+            thread_turns: 4.0,
+            ..d()
+        }),
+        "jar_open.thread_turns"
+    );
+    assert_eq!(
+        field_of(JarOpenConfig {
+            jar_x_m: [0.5, 0.95],
+            ..d()
+        }),
+        "jar_open.jar_x_m"
+    );
+    assert_eq!(
+        field_of(JarOpenConfig {
+            rest_secs: f64::NAN,
+            ..d()
+        }),
+        "jar_open.rest_secs"
+    );
     assert!(JarOpenTask::new(JarOpenConfig::default()).is_ok());
 }
 
@@ -194,6 +281,10 @@ fn the_demonstrator_opens_the_jar_on_fixed_seeds() {
     let mut env = task_env();
     for index in DEMO_INDICES {
         let rec = rollout_demo(&mut env, episode_seed(0, index), false).expect("rollout");
-        assert!(rec.outcome.success, "seed index {index}: {:?} {}", rec.outcome.failure, rec.outcome.metrics);
+        assert!(
+            rec.outcome.success,
+            "seed index {index}: {:?} {}",
+            rec.outcome.failure, rec.outcome.metrics
+        );
     }
 }

@@ -90,13 +90,20 @@ impl CgpConfig {
             ));
         }
         if self.mapping.n_hand != self.n_hand {
-            return err(format!("mapping.n_hand is {}, expected {}", self.mapping.n_hand, self.n_hand));
+            return err(format!(
+                "mapping.n_hand is {}, expected {}",
+                self.mapping.n_hand, self.n_hand
+            ));
         }
         if array != self.mapping.array_encoder.is_some() {
             return err("the mapping re-encodes decoded arrays (array_encoder) exactly when the VAE is an array VAE".into());
         }
         if !array && self.mapping.latent_dim != self.latent_dim() {
-            return err(format!("mapping.latent_dim is {}, the VAE's latent is {}", self.mapping.latent_dim, self.latent_dim()));
+            return err(format!(
+                "mapping.latent_dim is {}, the VAE's latent is {}",
+                self.mapping.latent_dim,
+                self.latent_dim()
+            ));
         }
         Ok(())
     }
@@ -142,7 +149,10 @@ impl Cgp {
     pub fn split(&self, y: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
         let [b, t, w] = y.dims();
         let s = 7 + self.n_hand;
-        (y.clone().slice([0..b, 0..t, 0..s]), y.slice([0..b, 0..t, s..w]))
+        (
+            y.clone().slice([0..b, 0..t, 0..s]),
+            y.slice([0..b, 0..t, s..w]),
+        )
     }
 
     /// The mapping over a whole horizon: â_{t+k} = M_φ(x̂_{t+k}, û_{t+k}). For an array
@@ -153,7 +163,11 @@ impl Cgp {
     /// # Shapes
     /// - `states`: `[batch, T, 7 + n_h]`, `latents`: `[batch, T, M]`
     ///   → (`[batch, T, mapping output]`, decoded tactile `[batch · T, 748, 3]` for arrays).
-    pub fn map_horizon(&self, states: Tensor<3>, latents: Tensor<3>) -> (Tensor<3>, Option<Tensor<3>>) {
+    pub fn map_horizon(
+        &self,
+        states: Tensor<3>,
+        latents: Tensor<3>,
+    ) -> (Tensor<3>, Option<Tensor<3>>) {
         let [b, t, s] = states.dims();
         let m = latents.dims()[2];
         let states = states.reshape([b * t, s]);

@@ -15,7 +15,10 @@ use burn::module::Module;
 use burn::tensor::{Device, Distribution, Tensor};
 
 use crate::diffusion::{NoiseScheduler, SchedulerError};
-use crate::digit_attention::{Digit360Encoder, SensorAttentionConfig, SmallSensorCnn, SmallSensorCnnConfig, small_digit360_encoder};
+use crate::digit_attention::{
+    Digit360Encoder, SensorAttentionConfig, SmallSensorCnn, SmallSensorCnnConfig,
+    small_digit360_encoder,
+};
 use crate::obs_encoder::{ObsEncoder, ObsEncoderConfig, ObsEncoderError, ObsInput};
 use crate::tactile_encoder::{TactileEncoder, TactileEncoderConfig};
 use crate::unet::{ConditionalUnet1d, ConditionalUnet1dConfig};
@@ -93,7 +96,11 @@ impl DenoiserConfig {
         let digit = match (&self.digit_cnn, &self.digit_attention) {
             (Some(cnn), Some(attn)) => Some(small_digit360_encoder(cnn, attn, device)?),
             (None, None) => None,
-            _ => return Err(DenoiserError::Tactile("the Digit360 branch needs both digit_cnn and digit_attention")),
+            _ => {
+                return Err(DenoiserError::Tactile(
+                    "the Digit360 branch needs both digit_cnn and digit_attention",
+                ));
+            }
         };
         Ok(Denoiser {
             obs: self.obs.init(device),
@@ -148,7 +155,10 @@ impl Denoiser {
         self.horizon
     }
 
-    fn tactile_features(&self, tactile: Option<TactileBatch>) -> Result<Option<Tensor<3>>, DenoiserError> {
+    fn tactile_features(
+        &self,
+        tactile: Option<TactileBatch>,
+    ) -> Result<Option<Tensor<3>>, DenoiserError> {
         match (tactile, &self.array_tactile, &self.digit_tactile) {
             (None, None, None) => Ok(None),
             (Some(TactileBatch::Array(u)), Some(enc), _) => {
@@ -163,9 +173,15 @@ impl Denoiser {
                 let d = f.dims()[1];
                 Ok(Some(f.reshape([b, t, d])))
             }
-            (None, _, _) => Err(DenoiserError::Tactile("this visuotactile model needs tactile observations")),
-            (Some(_), None, None) => Err(DenoiserError::Tactile("this visuomotor model takes no tactile observations")),
-            (Some(_), _, _) => Err(DenoiserError::Tactile("tactile observations of the other kind (array vs Digit360)")),
+            (None, _, _) => Err(DenoiserError::Tactile(
+                "this visuotactile model needs tactile observations",
+            )),
+            (Some(_), None, None) => Err(DenoiserError::Tactile(
+                "this visuomotor model takes no tactile observations",
+            )),
+            (Some(_), _, _) => Err(DenoiserError::Tactile(
+                "tactile observations of the other kind (array vs Digit360)",
+            )),
         }
     }
 
@@ -178,7 +194,11 @@ impl Denoiser {
     /// [`DenoiserError`] naming the input that does not fit.
     pub fn condition(&self, obs: ObsBatch) -> Result<Tensor<2>, DenoiserError> {
         let tactile = self.tactile_features(obs.tactile)?;
-        Ok(self.obs.forward(ObsInput { images: obs.images, tactile, state: obs.state })?)
+        Ok(self.obs.forward(ObsInput {
+            images: obs.images,
+            tactile,
+            state: obs.state,
+        })?)
     }
 
     /// The DDPM ε-prediction loss on clean trajectories `y0` at diffusion steps `t`.
@@ -188,17 +208,31 @@ impl Denoiser {
     ///
     /// # Errors
     /// [`DenoiserError`] for a bad shape or step.
-    pub fn loss(&self, obs: ObsBatch, y0: Tensor<3>, t: &[usize], scheduler: &NoiseScheduler) -> Result<Tensor<1>, DenoiserError> {
+    pub fn loss(
+        &self,
+        obs: ObsBatch,
+        y0: Tensor<3>,
+        t: &[usize],
+        scheduler: &NoiseScheduler,
+    ) -> Result<Tensor<1>, DenoiserError> {
         let dims = y0.dims();
         if dims[1] != self.horizon || dims[2] != self.width || t.len() != dims[0] {
-            return Err(DenoiserError::Trajectory { got: dims.to_vec(), horizon: self.horizon, width: self.width });
+            return Err(DenoiserError::Trajectory {
+                got: dims.to_vec(),
+                horizon: self.horizon,
+                width: self.width,
+            });
         }
         let device = y0.device();
         let cond = self.condition(obs)?;
         let eps = Tensor::<3>::random(dims, Distribution::Normal(0.0, 1.0), &device);
         let noisy = scheduler.add_noise(y0, eps.clone(), t)?;
         let steps: Vec<f32> = t.iter().map(|&v| v as f32).collect();
-        let pred = self.unet.forward(noisy, Tensor::<1>::from_floats(steps.as_slice(), &device), cond);
+        let pred = self.unet.forward(
+            noisy,
+            Tensor::<1>::from_floats(steps.as_slice(), &device),
+            cond,
+        );
         Ok((pred - eps).powf_scalar(2.0).mean())
     }
 
@@ -209,11 +243,19 @@ impl Denoiser {
     ///
     /// # Errors
     /// [`DenoiserError`] for an observation that does not fit.
-    pub fn sample(&self, obs: ObsBatch, scheduler: &NoiseScheduler) -> Result<Tensor<3>, DenoiserError> {
+    pub fn sample(
+        &self,
+        obs: ObsBatch,
+        scheduler: &NoiseScheduler,
+    ) -> Result<Tensor<3>, DenoiserError> {
         let cond = self.condition(obs)?;
         let device = cond.device();
         let batch = cond.dims()[0];
-        let mut y = Tensor::<3>::random([batch, self.horizon, self.width], Distribution::Normal(0.0, 1.0), &device);
+        let mut y = Tensor::<3>::random(
+            [batch, self.horizon, self.width],
+            Distribution::Normal(0.0, 1.0),
+            &device,
+        );
         for &t in scheduler.timesteps() {
             let steps = Tensor::<1>::from_floats(vec![t as f32; batch].as_slice(), &device);
             let eps = self.unet.forward(y.clone(), steps, cond.clone());

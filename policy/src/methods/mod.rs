@@ -55,7 +55,9 @@ impl Method {
         METHODS
             .into_iter()
             .find(|m| m.name() == name)
-            .ok_or_else(|| UnknownMethod { name: name.to_owned() })
+            .ok_or_else(|| UnknownMethod {
+                name: name.to_owned(),
+            })
     }
 
     /// Whether the method conditions on tactile observations.
@@ -75,7 +77,13 @@ impl Method {
     /// The dataset keys the method needs.
     pub fn required_keys(self) -> &'static [&'static str] {
         match self {
-            Self::Cgp | Self::DpVt => &["state", "target", "tactile", "agentview_image", "wristview_image"],
+            Self::Cgp | Self::DpVt => &[
+                "state",
+                "target",
+                "tactile",
+                "agentview_image",
+                "wristview_image",
+            ],
             Self::DpVm => &["state", "target", "agentview_image", "wristview_image"],
         }
     }

@@ -28,7 +28,9 @@ fn config(method: Method, state_dim: usize, digit: bool) -> DenoiserConfig {
     let width = method.trajectory_width(n_hand, if digit { 80 } else { 32 });
     let mut c = DenoiserConfig::new(
         ObsEncoderConfig::new(state_dim).with_camera(tiny_camera()),
-        ConditionalUnet1dConfig::new(width, 0).with_step_embed_dim(16).with_down_dims(vec![16, 32]),
+        ConditionalUnet1dConfig::new(width, 0)
+            .with_step_embed_dim(16)
+            .with_down_dims(vec![16, 32]),
     );
     if method.uses_tactile() {
         if digit {
@@ -37,7 +39,10 @@ fn config(method: Method, state_dim: usize, digit: bool) -> DenoiserConfig {
                 .with_digit_attention(Some(SensorAttentionConfig::new(16, 24)));
         } else {
             c = c.with_array_tactile(Some(
-                TactileEncoderConfig::new(12).with_resnet_stem_channels(8).with_resnet_channels(vec![8, 16]).with_groups(4),
+                TactileEncoderConfig::new(12)
+                    .with_resnet_stem_channels(8)
+                    .with_resnet_channels(vec![8, 16])
+                    .with_groups(4),
             ));
         }
     }
@@ -49,7 +54,11 @@ fn obs(device: &Device, state_dim: usize, tactile: Option<TactileBatch>) -> ObsB
     ObsBatch {
         images: vec![image(), image()],
         tactile,
-        state: Tensor::<3>::random([B, T_O, state_dim], Distribution::Uniform(-1.0, 1.0), device),
+        state: Tensor::<3>::random(
+            [B, T_O, state_dim],
+            Distribution::Uniform(-1.0, 1.0),
+            device,
+        ),
     }
 }
 
@@ -69,9 +78,13 @@ fn every_method_samples_and_scores_trajectories_of_its_width() {
                     TactileBatch::Array(Tensor::zeros([B, T_O, 748, 3], &device))
                 }
             });
-            let y = net.sample(obs(&device, state_dim, tactile.clone()), &scheduler).expect("sample");
+            let y = net
+                .sample(obs(&device, state_dim, tactile.clone()), &scheduler)
+                .expect("sample");
             assert_eq!(y.dims(), [B, 16, net.width()], "{method:?} digit={digit}");
-            let loss = net.loss(obs(&device, state_dim, tactile), y, &[3, 90], &scheduler).expect("loss");
+            let loss = net
+                .loss(obs(&device, state_dim, tactile), y, &[3, 90], &scheduler)
+                .expect("loss");
             let v: f32 = loss.into_scalar();
             assert!(v.is_finite() && v > 0.0, "{method:?}: loss {v}");
         }
@@ -84,14 +97,31 @@ fn tactile_mismatches_are_named() {
     let scheduler = NoiseScheduler::new(NoiseSchedulerConfig::new()).expect("schedule");
     let vm = config(Method::DpVm, 27, false).init(&device).expect("init");
     let err = vm
-        .sample(obs(&device, 27, Some(TactileBatch::Array(Tensor::zeros([B, T_O, 748, 3], &device)))), &scheduler)
+        .sample(
+            obs(
+                &device,
+                27,
+                Some(TactileBatch::Array(Tensor::zeros(
+                    [B, T_O, 748, 3],
+                    &device,
+                ))),
+            ),
+            &scheduler,
+        )
         .expect_err("visuomotor");
     assert!(err.to_string().contains("visuomotor"), "{err}");
     let vt = config(Method::DpVt, 27, false).init(&device).expect("init");
-    let err = vt.sample(obs(&device, 27, None), &scheduler).expect_err("needs tactile");
+    let err = vt
+        .sample(obs(&device, 27, None), &scheduler)
+        .expect_err("needs tactile");
     assert!(err.to_string().contains("needs tactile"), "{err}");
     assert_eq!(Method::from_name("dp-vt"), Ok(Method::DpVt));
-    assert!(Method::from_name("dp").expect_err("unknown").to_string().contains("cgp, dp-vt, dp-vm"));
+    assert!(
+        Method::from_name("dp")
+            .expect_err("unknown")
+            .to_string()
+            .contains("cgp, dp-vt, dp-vm")
+    );
 }
 
 mod cgp {
@@ -115,14 +145,21 @@ mod cgp {
         let scheduler = NoiseScheduler::new(NoiseSchedulerConfig::new()).expect("schedule");
         let mapping = MappingConfig::new(20)
             .with_array_encoder(Some(
-                TactileEncoderConfig::new(12).with_resnet_stem_channels(8).with_resnet_channels(vec![8, 16]).with_groups(4),
+                TactileEncoderConfig::new(12)
+                    .with_resnet_stem_channels(8)
+                    .with_resnet_channels(vec![8, 16])
+                    .with_groups(4),
             ))
             .with_hidden(vec![16]);
-        let cfg = CgpConfig::new(20, config(Method::Cgp, 27, false), mapping).with_array_vae(Some(small_array_vae()));
+        let cfg = CgpConfig::new(20, config(Method::Cgp, 27, false), mapping)
+            .with_array_vae(Some(small_array_vae()));
         cfg.validate().expect("consistent");
         let net = cfg.init(&device).expect("init");
         let tactile = TactileBatch::Array(Tensor::zeros([B, T_O, 748, 3], &device));
-        let y = net.denoiser.sample(obs(&device, 27, Some(tactile)), &scheduler).expect("sample");
+        let y = net
+            .denoiser
+            .sample(obs(&device, 27, Some(tactile)), &scheduler)
+            .expect("sample");
         assert_eq!(y.dims(), [B, 16, 27 + 32]);
         let (states, latents) = net.split(y);
         assert_eq!((states.dims(), latents.dims()), ([B, 16, 27], [B, 16, 32]));
@@ -135,13 +172,22 @@ mod cgp {
     fn digit360_cgp_maps_latents_directly_and_bad_sizes_are_named() {
         let device = Device::flex();
         let mapping = MappingConfig::new(16).with_hidden(vec![16]);
-        let image = ImageVaeConfig::new().with_stem_channels(8).with_encoder_channels(vec![8, 16]).with_decoder_channels(vec![16, 8]).with_groups(4);
-        let cfg = CgpConfig::new(16, config(Method::Cgp, 23, true), mapping.clone()).with_image_vae(Some(image.clone()));
+        let image = ImageVaeConfig::new()
+            .with_stem_channels(8)
+            .with_encoder_channels(vec![8, 16])
+            .with_decoder_channels(vec![16, 8])
+            .with_groups(4);
+        let cfg = CgpConfig::new(16, config(Method::Cgp, 23, true), mapping.clone())
+            .with_image_vae(Some(image.clone()));
         let net = cfg.init(&device).expect("init");
-        let (targets, decoded) = net.map_horizon(Tensor::zeros([1, 16, 23], &device), Tensor::zeros([1, 16, 80], &device));
+        let (targets, decoded) = net.map_horizon(
+            Tensor::zeros([1, 16, 23], &device),
+            Tensor::zeros([1, 16, 80], &device),
+        );
         assert_eq!(targets.dims(), [1, 16, 22]);
         assert!(decoded.is_none());
-        let bad = CgpConfig::new(16, config(Method::DpVt, 23, true), mapping).with_image_vae(Some(image));
+        let bad =
+            CgpConfig::new(16, config(Method::DpVt, 23, true), mapping).with_image_vae(Some(image));
         let err = bad.validate().expect_err("width");
         assert!(err.to_string().contains("input_dim is 25"), "{err}");
     }

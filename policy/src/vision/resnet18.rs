@@ -23,7 +23,10 @@ pub const CHANNELS_PER_GROUP: usize = 16;
 /// `channels` below it, and at least 1. This never fails, unlike a bare `c / 16`.
 pub fn group_count(channels: usize) -> usize {
     let target = (channels / CHANNELS_PER_GROUP).max(1);
-    (1..=target).rev().find(|g| channels.is_multiple_of(*g)).unwrap_or(1)
+    (1..=target)
+        .rev()
+        .find(|g| channels.is_multiple_of(*g))
+        .unwrap_or(1)
 }
 
 fn norm(channels: usize, device: &Device) -> GroupNorm {

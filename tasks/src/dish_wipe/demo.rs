@@ -100,18 +100,38 @@ fn hand_for(env: &RobotSim, thumb: [f64; 2], fingers: [f64; 2]) -> Vec<f64> {
     let arm = robot.home_arm().to_vec();
     let (pos, _) = kin.ee_pose(&arm, &q0);
     let at = |[x, z]: [f64; 2], y: f64| Some(pos + Vector3::new(x, y, z));
-    let targets = [at(thumb, 0.012), at(fingers, 0.024), at(fingers, 0.0), at(fingers, -0.024), None];
-    kin.solve_fingertips(&arm, &q0, &targets, &IkConfig::default()).q
+    let targets = [
+        at(thumb, 0.012),
+        at(fingers, 0.024),
+        at(fingers, 0.0),
+        at(fingers, -0.024),
+        None,
+    ];
+    kin.solve_fingertips(&arm, &q0, &targets, &IkConfig::default())
+        .q
 }
 
 impl WipeDemo {
     /// A demonstration for the episode `layout` (privileged: the drawn poses, the plate
     /// and its dirt cells).
-    pub fn new(env: &RobotSim, layout: Layout, parts: (Sponge, FreeBody, Dirt), rng: &mut TaskRng) -> Self {
+    pub fn new(
+        env: &RobotSim,
+        layout: Layout,
+        parts: (Sponge, FreeBody, Dirt),
+        rng: &mut TaskRng,
+    ) -> Self {
         let (sponge, dish, dirt) = parts;
-        let open = hand_for(env, [GRASP_AHEAD_M - SPONGE_HALF_M - 0.013, -0.03], [GRASP_AHEAD_M + SPONGE_HALF_M + 0.045, -0.02]);
+        let open = hand_for(
+            env,
+            [GRASP_AHEAD_M - SPONGE_HALF_M - 0.013, -0.03],
+            [GRASP_AHEAD_M + SPONGE_HALF_M + 0.045, -0.02],
+        );
         let squeeze = rng.random_range(0.007..0.010);
-        let closed = hand_for(env, [GRASP_AHEAD_M - SPONGE_HALF_M + squeeze, -0.027], [GRASP_AHEAD_M + SPONGE_HALF_M - squeeze, -0.042]);
+        let closed = hand_for(
+            env,
+            [GRASP_AHEAD_M - SPONGE_HALF_M + squeeze, -0.027],
+            [GRASP_AHEAD_M + SPONGE_HALF_M - squeeze, -0.042],
+        );
         let depth_m = rng.random_range(0.012..0.018);
         let pace = rng.random_range(0.9..1.1);
         let mut demo = Self {
@@ -134,13 +154,20 @@ impl WipeDemo {
             place_dx_m: rng.random_range(-0.015..0.015),
             in_hand: Vector2::new(GRASP_AHEAD_M, 0.0),
         };
-        let phase = [rng.random_range(-0.006..0.006), rng.random_range(-0.008..0.008)];
+        let phase = [
+            rng.random_range(-0.006..0.006),
+            rng.random_range(-0.008..0.008),
+        ];
         demo.script = demo.raster(env.controller().target().clone(), phase);
         demo
     }
 
     fn target(&self, hand: &[f64], p: Vector3<f64>) -> Target {
-        Target { ee_pos: p, ee_quat: self.down, hand_qpos: hand.to_vec() }
+        Target {
+            ee_pos: p,
+            ee_quat: self.down,
+            hand_qpos: hand.to_vec(),
+        }
     }
 
     /// Stage 1: grasp, carry onto the plate and wipe three rows. Positions of the held
@@ -156,20 +183,40 @@ impl WipeDemo {
             .then("close", self.target(closed, grasp), 1.0 * pace)
             .then("settle", self.target(closed, grasp), 0.4)
             .then("lift", self.target(closed, grasp + up), 1.0 * pace);
-        let c = Vector3::new(self.layout.dish[0] - GRASP_AHEAD_M, self.layout.dish[1], 0.0);
+        let c = Vector3::new(
+            self.layout.dish[0] - GRASP_AHEAD_M,
+            self.layout.dish[1],
+            0.0,
+        );
         let press_z = grasp.z + DISH_TOP_M - self.depth_m;
         let rows = [-0.025, 0.0, 0.025];
         let reach = 0.042;
         let first = Vector3::new(c.x - reach + phase_x, c.y + rows[0] + phase_y, press_z);
-        sc.push("carry", self.target(closed, Vector3::new(first.x, first.y, grasp.z + 0.07)), 1.5 * pace);
+        sc.push(
+            "carry",
+            self.target(closed, Vector3::new(first.x, first.y, grasp.z + 0.07)),
+            1.5 * pace,
+        );
         sc.push("press", self.target(closed, first), 1.0 * pace);
         for (k, row) in rows.iter().enumerate() {
             let y = c.y + row + phase_y;
-            let (x0, x1) = if k % 2 == 0 { (-reach, reach) } else { (reach, -reach) };
+            let (x0, x1) = if k % 2 == 0 {
+                (-reach, reach)
+            } else {
+                (reach, -reach)
+            };
             if k > 0 {
-                sc.push("shift", self.target(closed, Vector3::new(c.x + x0 + phase_x, y, press_z)), 0.6 * pace);
+                sc.push(
+                    "shift",
+                    self.target(closed, Vector3::new(c.x + x0 + phase_x, y, press_z)),
+                    0.6 * pace,
+                );
             }
-            sc.push("wipe", self.target(closed, Vector3::new(c.x + x1 + phase_x, y, press_z)), 1.4 * pace);
+            sc.push(
+                "wipe",
+                self.target(closed, Vector3::new(c.x + x1 + phase_x, y, press_z)),
+                1.4 * pace,
+            );
         }
         sc
     }
@@ -192,7 +239,9 @@ impl WipeDemo {
         let mut at = start.ee_pos.xy() + Vector2::new(GRASP_AHEAD_M, 0.0);
         let mut t = now_secs;
         for _ in 0..TOUCH_UP_CELLS {
-            let Some(k) = (0..left.len()).min_by(|&a, &b| (left[a] - at).norm().total_cmp(&(left[b] - at).norm())) else {
+            let Some(k) = (0..left.len())
+                .min_by(|&a, &b| (left[a] - at).norm().total_cmp(&(left[b] - at).norm()))
+            else {
                 break;
             };
             let cell = left.swap_remove(k);
@@ -201,7 +250,11 @@ impl WipeDemo {
                 break;
             }
             let ee = cell - Vector2::new(GRASP_AHEAD_M, 0.0);
-            sc.push("touch", self.target(&self.closed, Vector3::new(ee.x, ee.y, start.ee_pos.z)), secs);
+            sc.push(
+                "touch",
+                self.target(&self.closed, Vector3::new(ee.x, ee.y, start.ee_pos.z)),
+                secs,
+            );
             (at, t) = (cell, t + secs);
         }
         sc
@@ -215,7 +268,10 @@ impl WipeDemo {
         let (p, q) = (self.dish.pos(sim), self.dish.quat(sim));
         // Distance along world +y at which the centre leaves the grown foot ellipse.
         let local = q.inverse_transform_vector(&Vector3::y());
-        let (a, b) = (DISH_FOOT_M[0] + OFF_DISH_MARGIN_M, DISH_FOOT_M[1] + OFF_DISH_MARGIN_M);
+        let (a, b) = (
+            DISH_FOOT_M[0] + OFF_DISH_MARGIN_M,
+            DISH_FOOT_M[1] + OFF_DISH_MARGIN_M,
+        );
         let edge = 1.0 / ((local.x / a).powi(2) + (local.y / b).powi(2)).sqrt();
         let spot = Vector2::new(p.x + self.place_dx_m, p.y + edge + self.place_clear_m);
         let ee = spot - Vector2::new(GRASP_AHEAD_M, 0.0);
@@ -223,11 +279,27 @@ impl WipeDemo {
         let (pace, closed) = (self.pace, &self.closed);
         let from = sc.last().ee_pos;
         let place = Vector3::new(ee.x, ee.y, self.grasp_z_m);
-        sc.then("raise", self.target(closed, Vector3::new(from.x, from.y, over)), 0.8 * pace)
-            .then("to_side", self.target(closed, Vector3::new(ee.x, ee.y, over)), 1.2 * pace)
-            .then("set_down", self.target(closed, place - Vector3::new(0.0, 0.0, 0.003)), 0.8 * pace)
-            .then("release", self.target(&self.open, place), 0.7 * pace)
-            .then("retract", self.target(&self.open, place + Vector3::new(0.0, 0.0, 0.12)), 1.2 * pace)
+        sc.then(
+            "raise",
+            self.target(closed, Vector3::new(from.x, from.y, over)),
+            0.8 * pace,
+        )
+        .then(
+            "to_side",
+            self.target(closed, Vector3::new(ee.x, ee.y, over)),
+            1.2 * pace,
+        )
+        .then(
+            "set_down",
+            self.target(closed, place - Vector3::new(0.0, 0.0, 0.003)),
+            0.8 * pace,
+        )
+        .then("release", self.target(&self.open, place), 0.7 * pace)
+        .then(
+            "retract",
+            self.target(&self.open, place + Vector3::new(0.0, 0.0, 0.12)),
+            1.2 * pace,
+        )
     }
 
     /// Whether the sponge has left the hand: its centre is far from where the in-hand
@@ -247,8 +319,16 @@ impl WipeDemo {
         let pace = self.pace;
         let from = start.ee_pos;
         let sc = WaypointScript::new(start)
-            .then("re_open", self.target(&self.open, from + Vector3::new(0.0, 0.0, 0.03)), 0.5)
-            .then("re_approach", self.target(&self.open, grasp + up), 1.0 * pace)
+            .then(
+                "re_open",
+                self.target(&self.open, from + Vector3::new(0.0, 0.0, 0.03)),
+                0.5,
+            )
+            .then(
+                "re_approach",
+                self.target(&self.open, grasp + up),
+                1.0 * pace,
+            )
             .then("re_descend", self.target(&self.open, grasp), 0.9 * pace)
             .then("re_close", self.target(&self.closed, grasp), 0.9 * pace)
             .then("re_settle", self.target(&self.closed, grasp), 0.3);
@@ -302,7 +382,10 @@ impl Demonstrator for WipeDemo {
         let (mut target, phase) = self.script.at(now - self.stage_t0_secs);
         self.phase = phase;
         let ee = env.robot().ee_pose(env.sim()).0;
-        let held = matches!(phase, "carry" | "press" | "wipe" | "shift" | "touch" | "raise" | "to_side");
+        let held = matches!(
+            phase,
+            "carry" | "press" | "wipe" | "shift" | "touch" | "raise" | "to_side"
+        );
         if held {
             // Follow the sponge's slip in the hand (low-pass, so contact jitter is ignored).
             let rel = (self.sponge.centre(env.sim()) - ee).xy();
@@ -318,7 +401,11 @@ impl Demonstrator for WipeDemo {
             // measured now (the sponge may have slipped in the grasp).
             let gap = self.sponge.bottom_z(env.sim()) - SPONGE_RADIUS_M - self.dish_top_z_m;
             let z = ee.z - gap.max(0.0) - self.depth_m;
-            target.ee_pos.z = if phase == "press" { target.ee_pos.z.max(z) } else { z };
+            target.ee_pos.z = if phase == "press" {
+                target.ee_pos.z.max(z)
+            } else {
+                z
+            };
         }
         target
     }

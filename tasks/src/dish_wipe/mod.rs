@@ -98,7 +98,11 @@ impl Default for DishWipeConfig {
 }
 
 fn bad(field: &'static str, value: impl std::fmt::Debug, reason: &str) -> TaskError {
-    TaskError::BadSetting { field, value: format!("{value:?}"), reason: reason.to_owned() }
+    TaskError::BadSetting {
+        field,
+        value: format!("{value:?}"),
+        reason: reason.to_owned(),
+    }
 }
 
 impl DishWipeConfig {
@@ -118,7 +122,11 @@ impl DishWipeConfig {
             }
         }
         if !(self.clean_fraction > 0.0 && self.clean_fraction <= 1.0) {
-            return Err(bad("dish_wipe.clean_fraction", self.clean_fraction, "must be in (0, 1]"));
+            return Err(bad(
+                "dish_wipe.clean_fraction",
+                self.clean_fraction,
+                "must be in (0, 1]",
+            ));
         }
         let nonneg = [
             ("dish_wipe.off_dish_margin_m", self.off_dish_margin_m),
@@ -146,7 +154,11 @@ impl DishWipeConfig {
 }
 
 fn draw(rng: &mut TaskRng, [lo, hi]: [f64; 2]) -> f64 {
-    if hi > lo { rng.random_range(lo..=hi) } else { lo }
+    if hi > lo {
+        rng.random_range(lo..=hi)
+    } else {
+        lo
+    }
 }
 
 /// Ids resolved in [`Task::bind`].
@@ -186,7 +198,16 @@ pub struct DishWipe {
 impl DishWipe {
     /// A task with `config` (validated at [`Task::bind`]).
     pub fn new(config: DishWipeConfig) -> Self {
-        Self { config, bound: None, layout: Layout { table_z_m: 0.0, dish: [0.0; 3], sponge: [0.0; 3] }, peak_press_n: 0.0 }
+        Self {
+            config,
+            bound: None,
+            layout: Layout {
+                table_z_m: 0.0,
+                dish: [0.0; 3],
+                sponge: [0.0; 3],
+            },
+            peak_press_n: 0.0,
+        }
     }
 
     /// The settings.
@@ -201,12 +222,16 @@ impl DishWipe {
 
     fn bound(&self) -> &Bound {
         // bind() runs before any other hook (TaskEnv::with_task).
-        self.bound.as_ref().unwrap_or_else(|| unreachable!("dish-wipe used before bind"))
+        self.bound
+            .as_ref()
+            .unwrap_or_else(|| unreachable!("dish-wipe used before bind"))
     }
 
     /// The fraction of the dirt cleared so far.
     pub fn cleared_fraction(&self) -> f64 {
-        self.bound.as_ref().map_or(0.0, |b| b.dirt.cleared_fraction())
+        self.bound
+            .as_ref()
+            .map_or(0.0, |b| b.dirt.cleared_fraction())
     }
 
     /// Marks every dirt cell cleared (tests construct clean states with it).
@@ -225,7 +250,10 @@ impl DishWipe {
     fn off_dish_measure(&self, env: &RobotSim) -> f64 {
         let b = self.bound();
         let sim = env.sim();
-        let local = b.dish.quat(sim).inverse_transform_vector(&(b.sponge.centre(sim) - b.dish.pos(sim)));
+        let local = b
+            .dish
+            .quat(sim)
+            .inverse_transform_vector(&(b.sponge.centre(sim) - b.dish.pos(sim)));
         let m = self.config.off_dish_margin_m;
         ((local.x / (DISH_FOOT_M[0] + m)).powi(2) + (local.y / (DISH_FOOT_M[1] + m)).powi(2)).sqrt()
     }
@@ -247,7 +275,12 @@ impl DishWipe {
     fn dropped(&self, env: &RobotSim) -> Option<String> {
         let b = self.bound();
         let c = b.sponge.centre(env.sim());
-        (c.z < self.layout.table_z_m - 0.05).then(|| format!("sponge centre at z {:.3} m, table top {:.3} m", c.z, self.layout.table_z_m))
+        (c.z < self.layout.table_z_m - 0.05).then(|| {
+            format!(
+                "sponge centre at z {:.3} m, table top {:.3} m",
+                c.z, self.layout.table_z_m
+            )
+        })
     }
 }
 
@@ -289,22 +322,35 @@ impl Task for DishWipe {
         let cfg = self.config.clone();
         randomize_robot(env, &cfg.robot, rng, DISH_WIPE.name)?;
         let dz = draw(rng, [-cfg.table_height_m, cfg.table_height_m]);
-        let dish = [draw(rng, cfg.dish_x_m), draw(rng, cfg.dish_y_m), draw(rng, [-cfg.dish_yaw_rad, cfg.dish_yaw_rad])];
+        let dish = [
+            draw(rng, cfg.dish_x_m),
+            draw(rng, cfg.dish_y_m),
+            draw(rng, [-cfg.dish_yaw_rad, cfg.dish_yaw_rad]),
+        ];
         let sponge_xy = [draw(rng, cfg.sponge_x_m), draw(rng, cfg.sponge_y_m)];
         let Some(b) = self.bound.as_mut() else {
-            return Err(TaskError::Reset { task: DISH_WIPE.name, reason: "reset before bind".to_owned() });
+            return Err(TaskError::Reset {
+                task: DISH_WIPE.name,
+                reason: "reset before bind".to_owned(),
+            });
         };
         let [tx, ty, tz] = b.table_pos0;
         let sim = env.sim_mut();
         sim.set_static_body_pos(b.table, [tx, ty, tz + dz])?;
         let quat = UnitQuaternion::from_euler_angles(0.0, 0.0, dish[2]);
-        b.dish.set_pose(sim, Vector3::new(dish[0], dish[1], b.dish_z0 + dz), quat);
-        let offset = Vector3::new(sponge_xy[0], sponge_xy[1], b.sponge_centre0.z + dz) - b.sponge_centre0;
+        b.dish
+            .set_pose(sim, Vector3::new(dish[0], dish[1], b.dish_z0 + dz), quat);
+        let offset =
+            Vector3::new(sponge_xy[0], sponge_xy[1], b.sponge_centre0.z + dz) - b.sponge_centre0;
         b.sponge.place(sim, offset);
         b.dirt.reset(sim)?;
         sim.forward();
         let sponge = b.sponge.centre(sim);
-        self.layout = Layout { table_z_m: tz + dz, dish, sponge: sponge.into() };
+        self.layout = Layout {
+            table_z_m: tz + dz,
+            dish,
+            sponge: sponge.into(),
+        };
         self.peak_press_n = 0.0;
         Ok(())
     }
@@ -316,7 +362,8 @@ impl Task for DishWipe {
         let mut presses: Vec<Vector3<f64>> = Vec::new();
         let mut total = 0.0;
         for (i, c) in sim.data().contact().iter().enumerate() {
-            if !(b.sponge.in_contact(c.flex) && (c.geom[0] == dish_geom || c.geom[1] == dish_geom)) {
+            if !(b.sponge.in_contact(c.flex) && (c.geom[0] == dish_geom || c.geom[1] == dish_geom))
+            {
                 continue;
             }
             let normal_n = sim.data().contact_force(i)[0].abs();
@@ -331,7 +378,8 @@ impl Task for DishWipe {
         }
         let (p, q) = (b.dish.pos(sim), b.dish.quat(sim));
         for point in &presses {
-            b.dirt.clear_near(sim, &p, &q, point, self.config.clean_radius_m);
+            b.dirt
+                .clear_near(sim, &p, &q, point, self.config.clean_radius_m);
         }
     }
 
@@ -352,14 +400,19 @@ impl Task for DishWipe {
         }
         let b = self.bound();
         let p = b.dish.pos(env.sim());
-        let moved = (p.xy() - Vector3::new(self.layout.dish[0], self.layout.dish[1], 0.0).xy()).norm();
+        let moved =
+            (p.xy() - Vector3::new(self.layout.dish[0], self.layout.dish[1], 0.0).xy()).norm();
         (moved > 0.05).then(|| Failure::new("dish_moved", format!("the plate slid {moved:.3} m")))
     }
 
     fn shortfall(&self, env: &RobotSim) -> String {
         let frac = self.cleared_fraction();
         if frac < self.config.clean_fraction {
-            return format!("dirty: {:.0} % of the dirt cleared, {:.0} % needed", 100.0 * frac, 100.0 * self.config.clean_fraction);
+            return format!(
+                "dirty: {:.0} % of the dirt cleared, {:.0} % needed",
+                100.0 * frac,
+                100.0 * self.config.clean_fraction
+            );
         }
         if self.off_dish_measure(env) <= 1.0 {
             return "sponge left on the dish: clean, but the sponge's centre is within the plate's rim plus margin".to_owned();
@@ -382,11 +435,19 @@ impl Task for DishWipe {
 
     fn demonstrator(&self, env: &RobotSim, rng: &mut TaskRng) -> Box<dyn Demonstrator> {
         let b = self.bound();
-        Box::new(demo::WipeDemo::new(env, self.layout, (b.sponge.clone(), b.dish, b.dirt.clone()), rng))
+        Box::new(demo::WipeDemo::new(
+            env,
+            self.layout,
+            (b.sponge.clone(), b.dish, b.dirt.clone()),
+            rng,
+        ))
     }
 }
 
 /// The table body's current top height, m (for tests).
 pub fn table_top_z(env: &RobotSim) -> Option<f64> {
-    env.sim().body_id("table").ok().map(|t| body_pos(env.sim(), t).z)
+    env.sim()
+        .body_id("table")
+        .ok()
+        .map(|t| body_pos(env.sim(), t).z)
 }

@@ -30,12 +30,16 @@ impl Sponge {
         let nflex = usize::try_from(model.ffi().nflex).unwrap_or(0);
         let flex = (0..nflex)
             .find(|&f| sim.name_of::<FlexKind>(f) == Some(name))
-            .ok_or_else(|| SimError::UnknownName { kind: "flex", name: name.to_owned() })?;
+            .ok_or_else(|| SimError::UnknownName {
+                kind: "flex",
+                name: name.to_owned(),
+            })?;
         let to_usize = |v: i32| usize::try_from(v).unwrap_or(0);
         let node_adr = to_usize(model.flex_nodeadr()[flex]);
         let node_num = to_usize(model.flex_nodenum()[flex]);
-        let node_bodies: Vec<usize> =
-            (node_adr..node_adr + node_num).map(|n| to_usize(model.flex_nodebodyid()[n])).collect();
+        let node_bodies: Vec<usize> = (node_adr..node_adr + node_num)
+            .map(|n| to_usize(model.flex_nodebodyid()[n]))
+            .collect();
         let (mut node_qpos, mut node_dofs) = (Vec::new(), Vec::new());
         for &b in &node_bodies {
             let (adr, num) = (model.body_jntadr()[b], to_usize(model.body_jntnum()[b]));
@@ -45,7 +49,10 @@ impl Sponge {
             }
         }
         if node_qpos.len() != 3 * node_bodies.len() || node_bodies.is_empty() {
-            return Err(SimError::UnknownName { kind: "slide-jointed nodes of flex", name: name.to_owned() });
+            return Err(SimError::UnknownName {
+                kind: "slide-jointed nodes of flex",
+                name: name.to_owned(),
+            });
         }
         Ok(Self {
             flex: i32::try_from(flex).unwrap_or(-1),
@@ -72,7 +79,9 @@ impl Sponge {
     /// The mean of the sponge's vertex positions, m (world).
     pub fn centre(&self, sim: &Sim) -> Vector3<f64> {
         let v = &sim.data().flexvert_xpos()[self.vert_adr..self.vert_adr + self.vert_num];
-        let sum = v.iter().fold(Vector3::zeros(), |acc, p| acc + Vector3::from(*p));
+        let sum = v
+            .iter()
+            .fold(Vector3::zeros(), |acc, p| acc + Vector3::from(*p));
         sum / (self.vert_num.max(1) as f64)
     }
 
@@ -103,7 +112,8 @@ impl Sponge {
 struct FlexKind;
 
 impl cgp_env::ids::ElementKind for FlexKind {
-    const OBJ: cgp_env::mujoco::prelude::MjtObjBase = cgp_env::mujoco::prelude::MjtObjBase::mjOBJ_FLEX;
+    const OBJ: cgp_env::mujoco::prelude::MjtObjBase =
+        cgp_env::mujoco::prelude::MjtObjBase::mjOBJ_FLEX;
     const NAME: &'static str = "flex";
 }
 
@@ -131,13 +141,24 @@ impl Dirt {
             geoms.push(g);
         }
         let Some(first) = geoms.first() else {
-            return Err(SimError::UnknownName { kind: "geom", name: format!("{prefix}0") });
+            return Err(SimError::UnknownName {
+                kind: "geom",
+                name: format!("{prefix}0"),
+            });
         };
         let model = sim.model();
-        let centres = geoms.iter().map(|g| Vector3::from(model.geom_pos()[g.index()])).collect();
+        let centres = geoms
+            .iter()
+            .map(|g| Vector3::from(model.geom_pos()[g.index()]))
+            .collect();
         let rgba = model.geom_rgba()[first.index()];
         let cleared = vec![false; geoms.len()];
-        Ok(Self { geoms, centres, rgba, cleared })
+        Ok(Self {
+            geoms,
+            centres,
+            rgba,
+            cleared,
+        })
     }
 
     /// Marks every cell dirty again and restores its colour.
@@ -146,7 +167,9 @@ impl Dirt {
     /// As [`Sim::set_geom_rgba`] (never for the model's own colour).
     pub fn reset(&mut self, sim: &mut Sim) -> Result<(), SimError> {
         self.cleared.fill(false);
-        self.geoms.iter().try_for_each(|&g| sim.set_geom_rgba(g, self.rgba))
+        self.geoms
+            .iter()
+            .try_for_each(|&g| sim.set_geom_rgba(g, self.rgba))
     }
 
     /// Clears (hides) every dirty cell whose centre lies within `radius_m` (in the dish's

@@ -118,14 +118,25 @@ impl EggConfig {
         positive("egg.lifted_m", self.lifted_m)?;
         positive("egg.drop_height_m", self.drop_height_m)?;
         if self.drop_height_m >= self.lifted_m {
-            return Err(bad("egg.drop_height_m", self.drop_height_m, "must be below egg.lifted_m"));
+            return Err(bad(
+                "egg.drop_height_m",
+                self.drop_height_m,
+                "must be below egg.lifted_m",
+            ));
         }
         if self.lifted_m > self.lift_height_m {
-            return Err(bad("egg.lifted_m", self.lifted_m, "must not exceed egg.lift_height_m"));
+            return Err(bad(
+                "egg.lifted_m",
+                self.lifted_m,
+                "must not exceed egg.lift_height_m",
+            ));
         }
         range_within("egg.egg_x_m", self.egg_x_m, TABLE_X_M)?;
         range_within("egg.egg_y_m", self.egg_y_m, TABLE_Y_M)?;
-        let robot = self.robot_pos_m.iter().chain([&self.robot_yaw_rad, &self.robot_hand_rad]);
+        let robot = self
+            .robot_pos_m
+            .iter()
+            .chain([&self.robot_yaw_rad, &self.robot_hand_rad]);
         if robot.clone().any(|v| !v.is_finite() || *v < 0.0) {
             return Err(bad(
                 "egg.robot_pos_m / robot_yaw_rad / robot_hand_rad",

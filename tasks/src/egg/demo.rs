@@ -83,7 +83,11 @@ impl GraspShape {
     /// Hand joints `squeeze_m` inside the contact shape (linear in joint space).
     fn squeezed(&self, squeeze_m: f64) -> Vec<f64> {
         let s = squeeze_m / DEEP_M;
-        self.contact.iter().zip(&self.deep).map(|(c, d)| c + s * (d - c)).collect()
+        self.contact
+            .iter()
+            .zip(&self.deep)
+            .map(|(c, d)| c + s * (d - c))
+            .collect()
     }
 }
 
@@ -91,7 +95,11 @@ impl GraspShape {
 /// down, finger row (ee y) horizontal, fingers (ee z) along (cos yaw, sin yaw, 0).
 fn palm_down(yaw: f64) -> UnitQuaternion<f64> {
     let (s, c) = yaw.sin_cos();
-    let m = Matrix3::from_columns(&[Vector3::new(0.0, 0.0, -1.0), Vector3::new(-s, c, 0.0), Vector3::new(c, s, 0.0)]);
+    let m = Matrix3::from_columns(&[
+        Vector3::new(0.0, 0.0, -1.0),
+        Vector3::new(-s, c, 0.0),
+        Vector3::new(c, s, 0.0),
+    ]);
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
 }
 
@@ -102,7 +110,11 @@ fn palm_down(yaw: f64) -> UnitQuaternion<f64> {
 fn tip_targets(g: &Vector3<f64>, pointy: f64, below_m: f64, inward_m: f64) -> [Vector3<f64>; 4] {
     // half-width of the egg's section at `dy` along its axis, `below_m` under the equator
     let half_width = |dy: f64| {
-        let a = if dy * pointy >= 0.0 { HALF_LENGTH_M[0] } else { HALF_LENGTH_M[1] };
+        let a = if dy * pointy >= 0.0 {
+            HALF_LENGTH_M[0]
+        } else {
+            HALF_LENGTH_M[1]
+        };
         let r = EGG_RADIUS_M * (1.0 - (dy / a).powi(2)).max(0.0).sqrt();
         (r * r - below_m * below_m).max(0.0).sqrt()
     };
@@ -135,9 +147,13 @@ fn solve_shape(env: &RobotSim, plan: &Plan, pointy: f64) -> Option<GraspShape> {
     hand0[little..].fill(0.0);
     let mut solve = |inward_m: f64| {
         let t = tip_targets(&plan.palm_offset_m, pointy, plan.below_m, inward_m);
-        let world: Vec<Option<Vector3<f64>>> =
-            t.iter().map(|p| Some(p_home + r_home * p)).chain([None]).collect();
-        kin.solve_fingertips(robot.home_arm(), &hand0, &world, &config).q
+        let world: Vec<Option<Vector3<f64>>> = t
+            .iter()
+            .map(|p| Some(p_home + r_home * p))
+            .chain([None])
+            .collect();
+        kin.solve_fingertips(robot.home_arm(), &hand0, &world, &config)
+            .q
     };
     Some(GraspShape {
         open: solve(-OPEN_M),
@@ -169,7 +185,13 @@ pub struct EggDemo {
 
 impl EggDemo {
     /// Plans the demonstration for the episode just reset.
-    pub fn new(env: &RobotSim, shell: EggShell, hand: Vec<BodyId>, config: &EggConfig, rng: &mut TaskRng) -> Self {
+    pub fn new(
+        env: &RobotSim,
+        shell: EggShell,
+        hand: Vec<BodyId>,
+        config: &EggConfig,
+        rng: &mut TaskRng,
+    ) -> Self {
         let plan = Plan::draw(rng);
         let axis = shell.quat(env.sim()) * Vector3::x();
         // finger row (palm y) along the egg's long axis, with the least yaw from home
@@ -207,14 +229,18 @@ impl EggDemo {
     /// The strongest contact force a hand body applies to the egg, N.
     fn finger_force_n(&self, env: &RobotSim) -> f64 {
         let loads = self.shell.loads(env.sim());
-        strongest(loads.into_iter().filter(|l| self.hand.contains(&l.body))).map_or(0.0, |l| l.force_n)
+        strongest(loads.into_iter().filter(|l| self.hand.contains(&l.body)))
+            .map_or(0.0, |l| l.force_n)
     }
 
     /// The egg pose in the palm frame (centre m, orientation).
     fn egg_in_palm(&self, env: &RobotSim) -> (Vector3<f64>, UnitQuaternion<f64>) {
         let (pos, quat) = env.robot().ee_pose(env.sim());
         let inv = quat.inverse();
-        (inv * (self.shell.centre(env.sim()) - pos), inv * self.shell.quat(env.sim()))
+        (
+            inv * (self.shell.centre(env.sim()) - pos),
+            inv * self.shell.quat(env.sim()),
+        )
     }
 
     /// Adjusts the squeeze toward the target force, and squeezes more when the egg slips
@@ -291,7 +317,12 @@ impl Demonstrator for EggDemo {
         if t < t_squeeze {
             self.phase = "close";
             let s = smooth((t - t_close) / p.close_secs);
-            let hand = shape.open.iter().zip(&shape.contact).map(|(o, c)| o + s * (c - o)).collect();
+            let hand = shape
+                .open
+                .iter()
+                .zip(&shape.contact)
+                .map(|(o, c)| o + s * (c - o))
+                .collect();
             return self.target(grasp, hand);
         }
         let (pos, up_m, lifting) = if t < t_lift {

@@ -161,7 +161,11 @@ impl EggTask {
         }
         if load.force_n > self.config.break_force_n {
             b.shell.break_apart(env.sim_mut());
-            let by = env.sim().name_of::<BodyId>(load.body.index()).unwrap_or("?").to_owned();
+            let by = env
+                .sim()
+                .name_of::<BodyId>(load.body.index())
+                .unwrap_or("?")
+                .to_owned();
             self.record(Failure::new(
                 "cracked",
                 format!(
@@ -183,7 +187,10 @@ impl EggTask {
         if z < self.episode.table_z_m - OFF_TABLE_M {
             self.record(Failure::new(
                 "dropped",
-                format!("the egg fell off the table (centre at z = {z:.3} m) at t = {:.3} s", sim.time_secs()),
+                format!(
+                    "the egg fell off the table (centre at z = {z:.3} m) at t = {:.3} s",
+                    sim.time_secs()
+                ),
             ));
         } else if self.episode.lifted && lift < self.config.drop_height_m {
             self.record(Failure::new(
@@ -272,7 +279,11 @@ impl Task for EggTask {
         };
         let period = env.controller().steps_per_policy() as f64 * env.sim().timestep_secs();
         let held = self.held_now(b, env);
-        self.episode.held_secs = if held { self.episode.held_secs + period } else { 0.0 };
+        self.episode.held_secs = if held {
+            self.episode.held_secs + period
+        } else {
+            0.0
+        };
         self.episode.best_held_secs = self.episode.best_held_secs.max(self.episode.held_secs);
     }
 
@@ -289,10 +300,17 @@ impl Task for EggTask {
     }
 
     fn shortfall(&self, env: &RobotSim) -> String {
-        let lift = self.bound.as_ref().map_or(0.0, |b| b.shell.centre(env.sim()).z - self.episode.rest_z_m);
+        let lift = self
+            .bound
+            .as_ref()
+            .map_or(0.0, |b| b.shell.centre(env.sim()).z - self.episode.rest_z_m);
         format!(
             "egg {:.3} m above rest now (highest {:.3} m, needs {:.3} m), held {:.1} s continuously at best (needs {:.1} s)",
-            lift, self.episode.max_lift_m, self.config.lift_height_m, self.episode.best_held_secs, self.config.hold_secs
+            lift,
+            self.episode.max_lift_m,
+            self.config.lift_height_m,
+            self.episode.best_held_secs,
+            self.config.hold_secs
         )
     }
 
@@ -311,7 +329,13 @@ impl Task for EggTask {
 
     fn demonstrator(&self, env: &RobotSim, rng: &mut TaskRng) -> Box<dyn Demonstrator> {
         match &self.bound {
-            Some(b) => Box::new(EggDemo::new(env, b.shell.clone(), b.hand.clone(), &self.config, rng)),
+            Some(b) => Box::new(EggDemo::new(
+                env,
+                b.shell.clone(),
+                b.hand.clone(),
+                &self.config,
+                rng,
+            )),
             None => Box::new(demo::Hold(env.controller().target().clone())),
         }
     }

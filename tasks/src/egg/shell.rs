@@ -79,14 +79,21 @@ impl EggShell {
 
     /// The largest linear speed of any fragment, m/s.
     pub fn speed_mps(&self, sim: &Sim) -> f64 {
-        self.fragments.iter().map(|f| f.speed_mps(sim)).fold(0.0, f64::max)
+        self.fragments
+            .iter()
+            .map(|f| f.speed_mps(sim))
+            .fold(0.0, f64::max)
     }
 
     /// The largest distance between two fragment frames, m (0 while intact, up to the
     /// welds' sub-millimetre give).
     pub fn spread_m(&self, sim: &Sim) -> f64 {
         let c = self.centre(sim);
-        self.fragments.iter().map(|f| (f.pos(sim) - c).norm()).fold(0.0, f64::max) * 2.0
+        self.fragments
+            .iter()
+            .map(|f| (f.pos(sim) - c).norm())
+            .fold(0.0, f64::max)
+            * 2.0
     }
 
     /// Whether the welds are on.
@@ -162,5 +169,7 @@ impl EggShell {
 
 /// The largest load of `loads`.
 pub fn strongest(loads: impl IntoIterator<Item = Load>) -> Option<Load> {
-    loads.into_iter().max_by(|a, b| a.force_n.total_cmp(&b.force_n))
+    loads
+        .into_iter()
+        .max_by(|a, b| a.force_n.total_cmp(&b.force_n))
 }

@@ -94,7 +94,11 @@ fn range_within(field: &'static str, r: [f64; 2], within: [f64; 2]) -> Result<()
     if r.iter().all(|v| v.is_finite()) && r[0] <= r[1] && r[0] >= within[0] && r[1] <= within[1] {
         Ok(())
     } else {
-        Err(bad(field, r, &format!("must be [lo, hi] with lo <= hi inside {within:?} m")))
+        Err(bad(
+            field,
+            r,
+            &format!("must be [lo, hi] with lo <= hi inside {within:?} m"),
+        ))
     }
 }
 
@@ -118,7 +122,10 @@ impl JarOpenConfig {
         positive("jar_open.rest_speed_mps", self.rest_speed_mps)?;
         range_within("jar_open.jar_x_m", self.jar_x_m, TABLE_X_M)?;
         range_within("jar_open.jar_y_m", self.jar_y_m, TABLE_Y_M)?;
-        let robot = self.robot_pos_m.iter().chain([&self.robot_yaw_rad, &self.robot_hand_rad]);
+        let robot = self
+            .robot_pos_m
+            .iter()
+            .chain([&self.robot_yaw_rad, &self.robot_hand_rad]);
         if robot.clone().any(|v| !v.is_finite() || *v < 0.0) {
             return Err(bad(
                 "jar_open.robot_pos_m / robot_yaw_rad / robot_hand_rad",

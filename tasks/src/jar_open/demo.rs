@@ -100,7 +100,11 @@ struct Shapes {
 impl Shapes {
     fn squeezed(&self, squeeze_m: f64) -> Vec<f64> {
         let s = squeeze_m / DEEP_M;
-        self.contact.iter().zip(&self.deep).map(|(c, d)| c + s * (d - c)).collect()
+        self.contact
+            .iter()
+            .zip(&self.deep)
+            .map(|(c, d)| c + s * (d - c))
+            .collect()
     }
 }
 
@@ -108,7 +112,11 @@ impl Shapes {
 /// down, finger row (ee y) horizontal, fingers (ee z) along (cos yaw, sin yaw, 0).
 pub fn palm_down(yaw: f64) -> UnitQuaternion<f64> {
     let (s, c) = yaw.sin_cos();
-    let m = Matrix3::from_columns(&[Vector3::new(0.0, 0.0, -1.0), Vector3::new(-s, c, 0.0), Vector3::new(c, s, 0.0)]);
+    let m = Matrix3::from_columns(&[
+        Vector3::new(0.0, 0.0, -1.0),
+        Vector3::new(-s, c, 0.0),
+        Vector3::new(c, s, 0.0),
+    ]);
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
 }
 
@@ -130,10 +138,17 @@ fn solve_shapes(env: &RobotSim, plan: &Plan) -> Option<Shapes> {
     let g = plan.palm_offset_m;
     let th = plan.spread_rad;
     let mut solve = |radius_m: f64| {
-        let tip = |t: f64| Some(p_home + r_home * Vector3::new(g.x, g.y + radius_m * t.sin(), g.z + radius_m * t.cos()));
+        let tip = |t: f64| {
+            Some(
+                p_home
+                    + r_home
+                        * Vector3::new(g.x, g.y + radius_m * t.sin(), g.z + radius_m * t.cos()),
+            )
+        };
         // fingertip order: index, middle, ring, thumb
         let targets = [tip(th), tip(0.0), tip(-th), tip(std::f64::consts::PI)];
-        kin.solve_fingertips(robot.home_arm(), robot.home_hand(), &targets, &config).q
+        kin.solve_fingertips(robot.home_arm(), robot.home_hand(), &targets, &config)
+            .q
     };
     let rim = LID_RADIUS_M + DOME_RADIUS_M;
     Some(Shapes {
@@ -146,19 +161,35 @@ fn solve_shapes(env: &RobotSim, plan: &Plan) -> Option<Shapes> {
 
 /// The smallest distance of `q` to its joint limits, rad.
 fn margin_rad(q: &[f64], range: &[[f64; 2]]) -> f64 {
-    q.iter().zip(range).map(|(q, r)| (q - r[0]).min(r[1] - q)).fold(f64::INFINITY, f64::min)
+    q.iter()
+        .zip(range)
+        .map(|(q, r)| (q - r[0]).min(r[1] - q))
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Arm IK for the palm-down pose with grip point `grip` at yaw `yaw`, from `seed`; the
 /// solution if it converged with the joint margin.
-fn reach(kin: &mut Kinematics, env: &RobotSim, seed: &[f64], grip: Vector3<f64>, yaw: f64, offset: &Vector3<f64>) -> Option<Vec<f64>> {
+fn reach(
+    kin: &mut Kinematics,
+    env: &RobotSim,
+    seed: &[f64],
+    grip: Vector3<f64>,
+    yaw: f64,
+    offset: &Vector3<f64>,
+) -> Option<Vec<f64>> {
     let robot = env.robot();
     let quat = palm_down(yaw);
     let config = IkConfig {
         max_iters: 400,
         ..IkConfig::default()
     };
-    let ik = kin.solve_arm_pose(seed, robot.home_hand(), &(grip - quat * offset), &quat, &config);
+    let ik = kin.solve_arm_pose(
+        seed,
+        robot.home_hand(),
+        &(grip - quat * offset),
+        &quat,
+        &config,
+    );
     (ik.converged && margin_rad(&ik.q, &robot.arm.range) >= MARGIN_RAD).then_some(ik.q)
 }
 
@@ -278,15 +309,24 @@ impl JarOpenDemo {
         let lid = self.jar.lid_pos(env.sim());
         let yaw = self.last.1;
         let z = self.grip_now(env).z - CARRY_DOWN_M;
-        let dirs = [Vector3::new(0.0, -1.0, 0.0), Vector3::new(-1.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0)];
-        let candidates: Vec<Vector3<f64>> =
-            dirs.iter().map(|d| Vector3::new(lid.x + CARRY_M * d.x, lid.y + CARRY_M * d.y, z)).collect();
+        let dirs = [
+            Vector3::new(0.0, -1.0, 0.0),
+            Vector3::new(-1.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.0, 0.0),
+        ];
+        let candidates: Vec<Vector3<f64>> = dirs
+            .iter()
+            .map(|d| Vector3::new(lid.x + CARRY_M * d.x, lid.y + CARRY_M * d.y, z))
+            .collect();
         self.carry_to = candidates[0];
         let Ok(mut kin) = Kinematics::new(env.sim(), env.robot()) else {
             return;
         };
         let seed = env.robot().arm.qpos(env.sim());
-        if let Some(c) = candidates.iter().find(|c| reach(&mut kin, env, &seed, **c, yaw, &self.plan.palm_offset_m).is_some()) {
+        if let Some(c) = candidates
+            .iter()
+            .find(|c| reach(&mut kin, env, &seed, **c, yaw, &self.plan.palm_offset_m).is_some())
+        {
             self.carry_to = *c;
         }
     }
@@ -348,21 +388,42 @@ impl JarOpenDemo {
         let up = Vector3::z();
         let (lo, hi) = self.stroke;
         let squeezed = sh.squeezed(self.plan.squeeze_m);
-        let mix = |a: &[f64], b: &[f64], s: f64| a.iter().zip(b).map(|(x, y)| x + s * (y - x)).collect::<Vec<_>>();
+        let mix = |a: &[f64], b: &[f64], s: f64| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| x + s * (y - x))
+                .collect::<Vec<_>>()
+        };
         let pitch = self.jar.pitch_m_per_rad();
         let (pos, yaw, hand) = match self.stage {
             Stage::Approach => {
-                let goal = self.target(self.ee_for(self.grip_now(env), lo) + up * self.plan.above_m, lo, sh.open.clone());
+                let goal = self.target(
+                    self.ee_for(self.grip_now(env), lo) + up * self.plan.above_m,
+                    lo,
+                    sh.open.clone(),
+                );
                 return lerp_target(&self.start, &goal, smooth(s));
             }
             Stage::Descend => {
                 let g = self.ee_for(self.grip_now(env), lo);
-                (g + up * (self.plan.above_m * (1.0 - smooth(s))), lo, sh.open.clone())
+                (
+                    g + up * (self.plan.above_m * (1.0 - smooth(s))),
+                    lo,
+                    sh.open.clone(),
+                )
             }
-            Stage::Close => (self.ee_for(self.grip, self.stroke.0), self.stroke.0, mix(&sh.open, &squeezed, smooth(s))),
+            Stage::Close => (
+                self.ee_for(self.grip, self.stroke.0),
+                self.stroke.0,
+                mix(&sh.open, &squeezed, smooth(s)),
+            ),
             Stage::Twist => {
                 let yaw = lo + (hi - lo) * smooth(s);
-                (self.ee_for(self.grip + up * (pitch * (yaw - lo)), yaw), yaw, squeezed)
+                (
+                    self.ee_for(self.grip + up * (pitch * (yaw - lo)), yaw),
+                    yaw,
+                    squeezed,
+                )
             }
             Stage::Release => {
                 let g = self.grip + up * (pitch * (hi - lo) + CLEAR_M * smooth(s));
@@ -375,15 +436,37 @@ impl JarOpenDemo {
                 let yaw = hi + (lo - hi) * smooth((s - 0.2) / 0.55);
                 let clear = CLEAR_M * (1.0 - smooth((s - 0.75) / 0.25));
                 let away = smooth(s / 0.2) * (1.0 - smooth((s - 0.75) / 0.25));
-                (self.ee_for(self.grip_now(env) + up * clear, yaw), yaw, mix(&sh.open, &sh.clear, away))
+                (
+                    self.ee_for(self.grip_now(env) + up * clear, yaw),
+                    yaw,
+                    mix(&sh.open, &sh.clear, away),
+                )
             }
-            Stage::Lift => (self.from.0 + up * (self.plan.lift_m * smooth(s)), self.from.1, squeezed),
+            Stage::Lift => (
+                self.from.0 + up * (self.plan.lift_m * smooth(s)),
+                self.from.1,
+                squeezed,
+            ),
             Stage::Carry => {
                 let yaw = self.from.1;
-                (self.from.0.lerp(&self.ee_for(self.carry_to, yaw), smooth(s)), yaw, squeezed)
+                (
+                    self.from
+                        .0
+                        .lerp(&self.ee_for(self.carry_to, yaw), smooth(s)),
+                    yaw,
+                    squeezed,
+                )
             }
-            Stage::Drop => (self.from.0, self.from.1, mix(&squeezed, &sh.open, smooth(s))),
-            Stage::Retreat => (self.from.0 + up * (0.05 * smooth(s)), self.from.1, sh.open.clone()),
+            Stage::Drop => (
+                self.from.0,
+                self.from.1,
+                mix(&squeezed, &sh.open, smooth(s)),
+            ),
+            Stage::Retreat => (
+                self.from.0 + up * (0.05 * smooth(s)),
+                self.from.1,
+                sh.open.clone(),
+            ),
             Stage::Done => (self.from.0, self.from.1, sh.open.clone()),
         };
         self.target(pos, yaw, hand)

@@ -136,7 +136,8 @@ impl Jar {
     /// The jar's yaw about world z, rad.
     pub fn yaw_rad(&self, sim: &Sim) -> f64 {
         let q = sim.data().mocap_quat()[self.mocap];
-        let quat = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+        let quat =
+            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
         let x = quat * Vector3::x();
         x.y.atan2(x.x)
     }

@@ -152,7 +152,10 @@ impl JarOpenTask {
             return;
         };
         let sim = env.sim();
-        if !self.episode.lifted && b.jar.lid_pos(sim).z >= z0 + self.config.lifted_m && !b.jar.lid_on_jar(sim) {
+        if !self.episode.lifted
+            && b.jar.lid_pos(sim).z >= z0 + self.config.lifted_m
+            && !b.jar.lid_on_jar(sim)
+        {
             self.episode.lifted = true;
         }
     }
@@ -193,7 +196,8 @@ impl Task for JarOpenTask {
         let pi = std::f64::consts::PI;
         let yaw = rng.random_range(-pi..pi);
         let table_z = body_pos(env.sim(), b.table).z;
-        b.jar.place_shut(env.sim_mut(), Vector3::new(x, y, table_z), yaw);
+        b.jar
+            .place_shut(env.sim_mut(), Vector3::new(x, y, table_z), yaw);
         self.episode = Episode::default();
         Ok(())
     }
@@ -216,7 +220,11 @@ impl Task for JarOpenTask {
             && b.jar.lid_on_jar(sim)
             && !b.jar.lid_touches(sim, &b.hand)
             && b.jar.lid.speed_mps(sim) <= self.config.rest_speed_mps;
-        self.episode.rest_secs = if resting { self.episode.rest_secs + period } else { 0.0 };
+        self.episode.rest_secs = if resting {
+            self.episode.rest_secs + period
+        } else {
+            0.0
+        };
         if self.episode.rest_secs >= self.config.rest_secs - 1e-9 {
             let above = b.jar.lid_pos(sim).z - b.jar.rim_pos(sim).z;
             self.record(Failure::new(
@@ -252,7 +260,11 @@ impl Task for JarOpenTask {
             );
         }
         let above = b.jar.lid_pos(sim).z - b.jar.rim_pos(sim).z;
-        let held = if b.jar.lid_touches(sim, &b.hand) { ", in the hand" } else { "" };
+        let held = if b.jar.lid_touches(sim, &b.hand) {
+            ", in the hand"
+        } else {
+            ""
+        };
         format!(
             "lid unscrewed but not off the jar: origin {above:.3} m above the rim (needs < -{:.3} m), \
              {:.3} m off the jar axis{held}",
@@ -263,7 +275,10 @@ impl Task for JarOpenTask {
 
     fn metrics(&self, env: &RobotSim) -> serde_json::Value {
         let r3 = |v: f64| (v * 1000.0).round() / 1000.0;
-        let lid = self.bound.as_ref().map(|b| b.jar.lid_pos(env.sim()) - b.jar.rim_pos(env.sim()));
+        let lid = self
+            .bound
+            .as_ref()
+            .map(|b| b.jar.lid_pos(env.sim()) - b.jar.rim_pos(env.sim()));
         json!({
             "turns": r3(self.episode.max_turned_rad / std::f64::consts::TAU),
             "thread_turns": self.config.thread_turns,
