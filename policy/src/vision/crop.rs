@@ -49,37 +49,9 @@ pub enum CropError {
     },
 }
 
-/// A SplitMix64 generator for crop offsets: small, seedable, and its state is one `u64`.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct CropRng {
-    state: u64,
-}
-
-impl CropRng {
-    /// A generator seeded with `seed`.
-    pub fn new(seed: u64) -> Self {
-        Self { state: seed }
-    }
-
-    /// The current state (save it to resume the same crop sequence).
-    pub fn state(&self) -> u64 {
-        self.state
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `0..n` (`0` when `n == 0`); Lemire's multiply-shift, bias < 2⁻³².
-    pub fn below(&mut self, n: usize) -> usize {
-        ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
-    }
-}
+/// The generator of crop offsets: the training code's SplitMix64 (small, seedable, and its
+/// state is one `u64`, saved with a checkpoint to resume the same crop sequence).
+pub type CropRng = crate::train::SplitMix64;
 
 /// Where the crops go.
 #[derive(Debug)]
