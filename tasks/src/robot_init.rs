@@ -6,13 +6,13 @@ use cgp_env::RobotSim;
 use cgp_env::kinematics::{IkConfig, Kinematics};
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::RngExt;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::seeding::TaskRng;
 use crate::task::TaskError;
 
 /// The ranges of the initial robot state, around home.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RobotInit {
     /// Largest end-effector offset per axis (x, y, z), m.
     pub pos_m: [f64; 3],
@@ -30,6 +30,30 @@ impl Default for RobotInit {
             yaw_rad: 0.1,
             hand_rad: 0.05,
         }
+    }
+}
+
+impl RobotInit {
+    /// Checks every range is finite and non-negative; `field` names the setting (e.g.
+    /// `egg.robot`).
+    ///
+    /// # Errors
+    /// [`TaskError::BadSetting`] naming `field`.
+    pub fn validate(&self, field: &'static str) -> Result<(), TaskError> {
+        let values: Vec<f64> = self
+            .pos_m
+            .iter()
+            .copied()
+            .chain([self.yaw_rad, self.hand_rad])
+            .collect();
+        if values.iter().any(|v| !v.is_finite() || *v < 0.0) {
+            return Err(TaskError::BadSetting {
+                field,
+                value: format!("{self:?}"),
+                reason: "robot offsets must be finite and >= 0".to_owned(),
+            });
+        }
+        Ok(())
     }
 }
 

@@ -205,7 +205,7 @@ fn seeds_vary_the_initial_state_within_range_and_repeat_bitwise() {
         assert!(shell.intact(sim) && shell.spread_m(sim) < 1e-12);
         let (ee, _) = env.env().robot().ee_pose(sim);
         let off = ee - home_pos;
-        for (k, r) in config.robot_pos_m.iter().enumerate() {
+        for (k, r) in config.robot.pos_m.iter().enumerate() {
             assert!(off[k].abs() <= r + 1e-3, "ee offset {off:?}");
         }
         states.push(sim.data().qpos().to_vec());

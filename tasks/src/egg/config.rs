@@ -44,18 +44,13 @@ pub struct EggConfig {
     pub egg_x_m: [f64; 2],
     /// Range of the egg centre's y, m (world). Default ±0.12.
     pub egg_y_m: [f64; 2],
-    /// Largest end-effector offset of the initial robot state per axis, m.
-    /// Default ±2 cm, ±2 cm, ±1.5 cm around home.
-    pub robot_pos_m: [f64; 3],
-    /// Largest yaw offset of the initial end-effector, rad. Default ±0.1.
-    pub robot_yaw_rad: f64,
-    /// Largest offset of each initial hand joint, rad. Default ±0.05.
-    pub robot_hand_rad: f64,
+    /// Ranges of the initial robot state around home. Default [`RobotInit::default`]:
+    /// ±2 cm, ±2 cm, ±1.5 cm, ±0.1 rad yaw, ±0.05 rad per hand joint.
+    pub robot: RobotInit,
 }
 
 impl Default for EggConfig {
     fn default() -> Self {
-        let init = RobotInit::default();
         Self {
             break_force_n: 8.0,
             lift_height_m: 0.05,
@@ -65,9 +60,7 @@ impl Default for EggConfig {
             drop_height_m: 0.01,
             egg_x_m: [0.45, 0.60],
             egg_y_m: [-0.12, 0.12],
-            robot_pos_m: init.pos_m,
-            robot_yaw_rad: init.yaw_rad,
-            robot_hand_rad: init.hand_rad,
+            robot: RobotInit::default(),
         }
     }
 }
@@ -133,26 +126,11 @@ impl EggConfig {
         }
         range_within("egg.egg_x_m", self.egg_x_m, TABLE_X_M)?;
         range_within("egg.egg_y_m", self.egg_y_m, TABLE_Y_M)?;
-        let robot = self
-            .robot_pos_m
-            .iter()
-            .chain([&self.robot_yaw_rad, &self.robot_hand_rad]);
-        if robot.clone().any(|v| !v.is_finite() || *v < 0.0) {
-            return Err(bad(
-                "egg.robot_pos_m / robot_yaw_rad / robot_hand_rad",
-                robot.collect::<Vec<_>>(),
-                "robot offsets must be finite and >= 0",
-            ));
-        }
-        Ok(())
+        self.robot.validate("egg.robot")
     }
 
     /// The initial robot state's ranges.
     pub fn robot_init(&self) -> RobotInit {
-        RobotInit {
-            pos_m: self.robot_pos_m,
-            yaw_rad: self.robot_yaw_rad,
-            hand_rad: self.robot_hand_rad,
-        }
+        self.robot
     }
 }

@@ -40,18 +40,13 @@ pub struct JarOpenConfig {
     /// Range of the jar's y, m (world). Default 0.02–0.18 (the Panda's home is at y 0.2;
     /// nearer the centre line the arm loses yaw range, see assets/robots/README.md).
     pub jar_y_m: [f64; 2],
-    /// Largest end-effector offset of the initial robot state per axis, m.
-    /// Default ±2 cm, ±2 cm, ±1.5 cm around home.
-    pub robot_pos_m: [f64; 3],
-    /// Largest yaw offset of the initial end-effector, rad. Default ±0.1.
-    pub robot_yaw_rad: f64,
-    /// Largest offset of each initial hand joint, rad. Default ±0.05.
-    pub robot_hand_rad: f64,
+    /// Ranges of the initial robot state around home. Default [`RobotInit::default`]:
+    /// ±2 cm, ±2 cm, ±1.5 cm, ±0.1 rad yaw, ±0.05 rad per hand joint.
+    pub robot: RobotInit,
 }
 
 impl Default for JarOpenConfig {
     fn default() -> Self {
-        let init = RobotInit::default();
         Self {
             thread_turns: 1.0,
             fallen_below_rim_m: 0.03,
@@ -60,9 +55,7 @@ impl Default for JarOpenConfig {
             rest_speed_mps: 0.03,
             jar_x_m: [0.50, 0.60],
             jar_y_m: [0.02, 0.18],
-            robot_pos_m: init.pos_m,
-            robot_yaw_rad: init.yaw_rad,
-            robot_hand_rad: init.hand_rad,
+            robot: RobotInit::default(),
         }
     }
 }
@@ -122,27 +115,12 @@ impl JarOpenConfig {
         positive("jar_open.rest_speed_mps", self.rest_speed_mps)?;
         range_within("jar_open.jar_x_m", self.jar_x_m, TABLE_X_M)?;
         range_within("jar_open.jar_y_m", self.jar_y_m, TABLE_Y_M)?;
-        let robot = self
-            .robot_pos_m
-            .iter()
-            .chain([&self.robot_yaw_rad, &self.robot_hand_rad]);
-        if robot.clone().any(|v| !v.is_finite() || *v < 0.0) {
-            return Err(bad(
-                "jar_open.robot_pos_m / robot_yaw_rad / robot_hand_rad",
-                robot.collect::<Vec<_>>(),
-                "robot offsets must be finite and >= 0",
-            ));
-        }
-        Ok(())
+        self.robot.validate("jar_open.robot")
     }
 
     /// The initial robot state's ranges.
     pub fn robot_init(&self) -> RobotInit {
-        RobotInit {
-            pos_m: self.robot_pos_m,
-            yaw_rad: self.robot_yaw_rad,
-            hand_rad: self.robot_hand_rad,
-        }
+        self.robot
     }
 
     /// The thread length, rad.
