@@ -65,7 +65,7 @@ pub struct EmaMismatch {
 /// An EMA copy of a burn module.
 #[derive(Debug, Clone)]
 pub struct Ema<M: Module> {
-    /// The averaged model (gradients off), the one to evaluate and deploy.
+    /// The averaged model (outside autodiff), the one to evaluate and deploy.
     pub model: M,
     /// Updates done so far (diffusion_policy's `optimization_step`).
     pub optimization_step: u64,
@@ -76,17 +76,21 @@ pub struct Ema<M: Module> {
 impl<M: Module> Ema<M> {
     /// Starts the average at a copy of `model` (diffusion_policy deep-copies the model).
     pub fn new(model: &M, config: EmaConfig) -> Self {
-        Self {
-            model: model.clone().no_grad(),
-            optimization_step: 0,
-            config,
-        }
+        // burn initialises parameters lazily, and a clone of a lazy parameter shares its
+        // pending initialisation: turning gradients off on a copy would reach the model
+        // being trained too. Materialise every parameter first.
+        model.visit(&mut Collect::default());
+        Self::from_parts(model.clone(), 0, config)
     }
 
     /// Resumes an average (e.g. loaded from a checkpoint) at `optimization_step`.
+    ///
+    /// The average lives outside autodiff ([`Module::valid`]): on an autodiff device every
+    /// blend would otherwise add a node to a graph that no backward ever consumes, and the
+    /// update would slow down step after step.
     pub fn from_parts(model: M, optimization_step: u64, config: EmaConfig) -> Self {
         Self {
-            model: model.no_grad(),
+            model: model.valid(),
             optimization_step,
             config,
         }
@@ -154,7 +158,7 @@ struct Collect {
 
 impl ModuleVisitor for Collect {
     fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        let value = param.val().detach();
+        let value = param.val().inner();
         let n = value.shape().num_elements();
         self.tensors.push_back(value.reshape([n]));
     }
