@@ -1,13 +1,20 @@
 //! The burn backend and device cgp trains and runs on.
 //!
 //! The default is burn's `flex` backend: pure-Rust CPU kernels, nothing downloaded at
-//! build time. GPU builds (`cuda`, `wgpu`) arrive with the policy stack as Cargo features.
+//! build time. The Cargo features `cuda` and `wgpu` (of cgp-policy, forwarded by the `cgp`
+//! package) add burn's CUDA and WGPU backends; [`device_by_name`] picks one at run time.
 
 use burn::tensor::{Device, Tensor};
 
-/// Errors of the backend self-test.
+/// Errors of the backend self-test and device selection.
 #[derive(Debug, thiserror::Error)]
 pub enum BackendError {
+    /// A device name this build does not have.
+    #[error("unknown or disabled device {name:?}; this build has: {}", available_devices().join(", "))]
+    UnknownDevice {
+        /// The name asked for.
+        name: String,
+    },
     /// The backend returned data that could not be read back.
     #[error("burn backend {backend}: cannot read back tensor data: {reason}")]
     ReadBack {
@@ -36,6 +43,37 @@ pub fn backend_name() -> &'static str {
 /// The device models are created on by default.
 pub fn default_device() -> Device {
     Device::flex()
+}
+
+/// The device names this build accepts: `flex` always, `cuda` and `wgpu` with their
+/// Cargo features.
+pub fn available_devices() -> Vec<&'static str> {
+    let mut names = vec!["flex"];
+    if cfg!(feature = "cuda") {
+        names.push("cuda");
+    }
+    if cfg!(feature = "wgpu") {
+        names.push("wgpu");
+    }
+    names
+}
+
+/// The device called `name`: `flex` (CPU, the default), `cuda` (GPU 0) or `wgpu` (the
+/// best adapter wgpu finds).
+///
+/// # Errors
+/// [`BackendError::UnknownDevice`] listing the devices of this build.
+pub fn device_by_name(name: &str) -> Result<Device, BackendError> {
+    match name {
+        "flex" | "cpu" => Ok(Device::flex()),
+        #[cfg(feature = "cuda")]
+        "cuda" => Ok(Device::cuda(0)),
+        #[cfg(feature = "wgpu")]
+        "wgpu" => Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
+        other => Err(BackendError::UnknownDevice {
+            name: other.to_owned(),
+        }),
+    }
 }
 
 /// The default device, as burn prints it.
@@ -73,6 +111,15 @@ pub fn self_test() -> Result<(), BackendError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn devices_are_chosen_by_name_and_unknown_names_list_the_available_ones() {
+        assert!(device_by_name("flex").is_ok());
+        let err = device_by_name("tpu")
+            .expect_err("no such device")
+            .to_string();
+        assert!(err.contains("\"tpu\"") && err.contains("flex"), "{err}");
+    }
 
     #[test]
     fn self_test_passes_on_the_default_device() {

@@ -17,6 +17,7 @@ pub mod residual;
 pub mod resnet1d;
 pub mod tactile_encoder;
 pub mod train;
+pub mod trained;
 pub mod unet;
 pub mod vae;
 pub mod vision;

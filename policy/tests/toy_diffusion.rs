@@ -35,7 +35,7 @@ fn train(device: &Device, steps: usize) -> ConditionalUnet1d {
     let mut optim = AdamWConfig::new().with_weight_decay(1e-6).init();
     let n = 64;
     let mut rng_t = 12345u64;
-    for _ in 0..steps {
+    for step in 0..steps {
         let x0 = batch(n, device);
         let eps = Tensor::<3>::random([n, HORIZON, DIM], Distribution::Normal(0.0, 1.0), device);
         let t: Vec<usize> = (0..n)
@@ -54,6 +54,10 @@ fn train(device: &Device, steps: usize) -> ConditionalUnet1d {
             Tensor::<2>::zeros([n, COND], device),
         );
         let loss = (pred - eps).powf_scalar(2.0).mean();
+        if step % 100 == 0 || step + 1 == steps {
+            let v: Vec<f32> = loss.clone().into_data().try_to_vec().expect("f32");
+            eprintln!("toy step {step}: loss {:.4}", v[0]);
+        }
         let grads = GradientsParams::from_grads(loss.backward(), &net);
         net = optim.step(1e-3, net, grads);
     }

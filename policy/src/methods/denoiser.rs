@@ -248,7 +248,21 @@ impl Denoiser {
         obs: ObsBatch,
         scheduler: &NoiseScheduler,
     ) -> Result<Tensor<3>, DenoiserError> {
-        let cond = self.condition(obs)?;
+        self.sample_from(self.condition(obs)?, scheduler)
+    }
+
+    /// [`Self::sample`] from a global condition already computed by [`Self::condition`].
+    ///
+    /// # Shapes
+    /// - `cond`: `[batch, global_cond_dim]` → `[batch, T, width]`.
+    ///
+    /// # Errors
+    /// [`DenoiserError::Scheduler`] for a bad timestep.
+    pub fn sample_from(
+        &self,
+        cond: Tensor<2>,
+        scheduler: &NoiseScheduler,
+    ) -> Result<Tensor<3>, DenoiserError> {
         let device = cond.device();
         let batch = cond.dims()[0];
         let mut y = Tensor::<3>::random(

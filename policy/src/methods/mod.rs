@@ -7,6 +7,7 @@
 //! | `dp-vt` | vision + tactile + state | a_{t:t+T} | the trajectory |
 //! | `dp-vm` | vision + state | a_{t:t+T} | the trajectory |
 
+pub mod build;
 pub mod cgp;
 pub mod denoiser;
 

@@ -10,13 +10,18 @@
 //! backend RNG state has to be saved.
 
 pub mod checkpoint;
+pub mod derived;
 pub mod ema;
 pub mod loader;
 pub mod log;
 pub mod manager;
+pub mod prepare;
 pub mod rng;
+pub mod run;
+mod run_cgp;
 pub mod sampler;
 pub mod schedule;
+pub mod stage;
 
 pub use checkpoint::{Checkpoint, CheckpointError, CheckpointMeta, CheckpointWriter, TrainState};
 pub use ema::{Ema, EmaConfig, EmaMismatch};
@@ -24,7 +29,9 @@ pub use loader::{Batch, BatchArray, BatchLoader, LoaderState, SamplerConfig, Seq
 pub use log::{LogError, LossLog, LossRecord, check_finite};
 pub use manager::CheckpointManager;
 pub use rng::{SplitMix64, derive_seed};
+pub use run::{StageSummary, TrainOptions, TrainSummary, train};
 pub use sampler::{
     Column, ReplayArray, ReplayData, SampleIndex, SamplerError, create_indices, val_mask,
 };
 pub use schedule::{CosineWithWarmup, OptimizerSettings};
+pub use stage::{Event, TrainError};

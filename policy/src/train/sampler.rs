@@ -176,6 +176,12 @@ impl ReplayData {
     pub fn keys(&self) -> impl Iterator<Item = &str> {
         self.arrays.keys().map(String::as_str)
     }
+
+    /// The episode ends and the arrays, to rebuild the data without copying it.
+    #[must_use]
+    pub fn into_parts(self) -> (Vec<usize>, BTreeMap<String, ReplayArray>) {
+        (self.episode_ends, self.arrays)
+    }
 }
 
 /// One window: rows `buffer_start..buffer_end` of the buffer fill positions

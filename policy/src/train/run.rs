@@ -1,0 +1,510 @@
+//! `train`: a whole training run of one method on one dataset, stage by stage, into a run
+//! folder:
+//!
+//! ```text
+//! RUN/config.json           the RunConfig (method, profile, data shapes, networks)
+//! RUN/profile.toml          the profile as used
+//! RUN/loss_<stage>.jsonl    one {"step", "loss", "lr", "secs"} line per step
+//! RUN/checkpoints/step_N/   the last K checkpoints (safetensors + optimizer + normalisers)
+//! ```
+//!
+//! CGP trains `vae`, then `mapping` (on VAE-reconstructed tactile), then `diffusion` (on
+//! Y = [x, h] with the frozen encoder's means); the baselines train `diffusion` on the
+//! targets. Every checkpoint holds every part trained so far, so the newest one alone
+//! resumes the run bit-exactly, in whichever stage it stopped.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use burn::module::Module;
+use burn::tensor::{Device, Tensor};
+use cgp_data::Dataset;
+
+use super::checkpoint::{Checkpoint, CheckpointMeta};
+use super::ema::Ema;
+use super::loader::{Batch, BatchLoader, SamplerConfig, SequenceSampler};
+use super::manager::CheckpointManager;
+use super::prepare::{self, ImagePipeline, Normalizers, RawObs, RawTactile, TACTILE};
+use super::rng::{SplitMix64, derive_seed};
+use super::sampler::{Column, ReplayData};
+use super::stage::{Event, StageContext, StagePlan, StageResume, TrainError};
+use crate::diffusion::{NoiseScheduler, NoiseSchedulerConfig};
+use crate::methods::Method;
+use crate::methods::build::{DataSpec, MethodModel, RunConfig};
+use crate::methods::denoiser::{Denoiser, DenoiserConfig, ObsBatch};
+use crate::profile::Profile;
+
+/// What to train, from what, into where.
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    /// The method.
+    pub method: Method,
+    /// The demo dataset (Zarr).
+    pub data: PathBuf,
+    /// The run folder.
+    pub out: PathBuf,
+    /// The profile (its `train.*_steps` already overridden by the caller if asked).
+    pub profile: Profile,
+    /// Continue the run in `out` from its newest checkpoint.
+    pub resume: bool,
+    /// The device (plain; autodiff is added for training).
+    pub device: Device,
+}
+
+/// Loss summary of one stage, read back from its log.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct StageSummary {
+    /// The stage.
+    pub name: String,
+    /// Steps in its log.
+    pub steps: u64,
+    /// Mean loss of the first 1 % of steps (at least one).
+    pub first_loss: f64,
+    /// Mean loss of the last 1 % of steps (at least one).
+    pub last_loss: f64,
+    /// Training seconds at the end of the stage (cumulative over the run).
+    pub secs: f64,
+}
+
+/// What a finished run left.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TrainSummary {
+    /// The run folder.
+    pub run_dir: PathBuf,
+    /// The final checkpoint.
+    pub checkpoint: PathBuf,
+    /// Per stage.
+    pub stages: Vec<StageSummary>,
+}
+
+/// The stream ids of per-step random draws besides the device's.
+const CROP_STREAM: u64 = 0xC409_0000_0000_0001;
+const TIMESTEP_STREAM: u64 = 0x7153_0000_0000_0002;
+const INIT_STREAM: u64 = 0x1417_0000_0000_0003;
+const LOADER_STREAM: u64 = 0x10AD_0000_0000_0004;
+
+/// The checkpoint meta of a run config.
+///
+/// # Errors
+/// [`TrainError::Model`] if the config does not serialise (a bug).
+pub fn meta_of(run: &RunConfig) -> Result<CheckpointMeta, TrainError> {
+    Ok(CheckpointMeta {
+        method: run.method.name().to_owned(),
+        profile: run.profile.name.clone(),
+        config: serde_json::to_value(run).map_err(|e| TrainError::Model {
+            stage: "config",
+            reason: e.to_string(),
+        })?,
+    })
+}
+
+fn io(path: &Path, source: std::io::Error) -> TrainError {
+    TrainError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+fn write_run_files(out: &Path, run: &RunConfig, resume: bool) -> Result<(), TrainError> {
+    let config = out.join("config.json");
+    if !resume && (config.exists() || out.join("checkpoints").exists()) {
+        return Err(TrainError::Exists(out.to_owned()));
+    }
+    std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
+    let json = serde_json::to_string_pretty(run).map_err(|e| TrainError::Model {
+        stage: "config",
+        reason: e.to_string(),
+    })?;
+    let toml = run
+        .profile
+        .to_toml_string()
+        .map_err(|e| TrainError::Model {
+            stage: "config",
+            reason: e.to_string(),
+        })?;
+    for (name, text) in [("config.json", json), ("profile.toml", toml)] {
+        let path = out.join(name);
+        let tmp = out.join(format!(".{name}.tmp"));
+        std::fs::write(&tmp, text).map_err(|e| io(&tmp, e))?;
+        std::fs::rename(&tmp, &path).map_err(|e| io(&path, e))?;
+    }
+    Ok(())
+}
+
+/// Trains `options.method` and returns where the result is.
+///
+/// # Errors
+/// [`TrainError`] naming the missing key, bad setting, mismatched checkpoint or the step
+/// at which the loss diverged.
+pub fn train(
+    options: &TrainOptions,
+    progress: &mut dyn FnMut(Event<'_>),
+) -> Result<TrainSummary, TrainError> {
+    let dataset = Dataset::open(&options.data).map_err(prepare::PrepareError::from)?;
+    let spec = prepare::data_spec(&dataset, options.method)?;
+    let run = RunConfig::new(options.method, &options.profile, &spec)?;
+    let meta = meta_of(&run)?;
+    if !options.resume {
+        write_run_files(&options.out, &run, false)?;
+    }
+    let manager = CheckpointManager::new(
+        options.out.join("checkpoints"),
+        run.profile.train.checkpoint_keep,
+    )?;
+    // A checkpoint of another method, profile or config is refused here, by name,
+    // before anything in the run folder is touched.
+    let resume_from = if options.resume {
+        manager.open_latest(&meta)?
+    } else {
+        None
+    };
+    if options.resume {
+        write_run_files(&options.out, &run, true)?;
+    }
+    let raw = prepare::load(&dataset, &spec)?;
+    let norms = Normalizers::fit(&raw)?;
+    let t = &run.profile.train;
+    let mut ctx = StageContext {
+        seed: t.seed,
+        device: options.device.clone().autodiff(),
+        manager: &manager,
+        meta: &meta,
+        optimizer: &t.optimizer,
+        warmup_steps: t.warmup_steps,
+        checkpoint_every: t.checkpoint_every,
+        run_dir: options.out.clone(),
+        progress,
+        elapsed_secs: 0.0,
+    };
+    let stages = match &run.model {
+        MethodModel::Diffusion(config) => {
+            let data = norms.normalized(raw)?;
+            let plan = StagePlan {
+                name: "diffusion",
+                offset: 0,
+                steps: t.diffusion_steps,
+            };
+            let common = Common {
+                run: &run,
+                spec: &spec,
+                norms: &norms,
+            };
+            train_denoiser(
+                &mut ctx,
+                common,
+                config,
+                data,
+                "target",
+                plan,
+                resume_from.as_ref(),
+                &|w| Ok(w),
+            )?;
+            vec![plan]
+        }
+        MethodModel::Cgp(config) => super::run_cgp::train_cgp(
+            &mut ctx,
+            &run,
+            &spec,
+            config,
+            raw,
+            norms,
+            resume_from.as_ref(),
+        )?,
+    };
+    let checkpoint = manager.latest()?.ok_or_else(|| TrainError::Model {
+        stage: "final",
+        reason: "no checkpoint was written".into(),
+    })?;
+    Ok(TrainSummary {
+        run_dir: options.out.clone(),
+        checkpoint,
+        stages: stages
+            .iter()
+            .map(|p| summarize(&options.out, p.name))
+            .collect::<Result<_, _>>()?,
+    })
+}
+
+fn summarize(run_dir: &Path, stage: &str) -> Result<StageSummary, TrainError> {
+    let records = super::log::read(run_dir.join(format!("loss_{stage}.jsonl")))?;
+    let k = (records.len() / 100).max(1).min(records.len().max(1));
+    let mean = |r: &[super::log::LossRecord]| {
+        r.iter().map(|x| x.loss).sum::<f64>() / r.len().max(1) as f64
+    };
+    Ok(StageSummary {
+        name: stage.to_owned(),
+        steps: records.last().map_or(0, |r| r.step),
+        first_loss: mean(&records[..k.min(records.len())]),
+        last_loss: mean(&records[records.len().saturating_sub(k)..]),
+        secs: records.last().map_or(0.0, |r| r.secs),
+    })
+}
+
+/// What every stage of a run shares.
+#[derive(Clone, Copy)]
+pub(crate) struct Common<'a> {
+    pub run: &'a RunConfig,
+    pub spec: &'a DataSpec,
+    pub norms: &'a Normalizers,
+}
+
+/// Where the stage `plan` stands in the checkpoint resumed from.
+pub(crate) enum Position {
+    /// Not started.
+    Fresh,
+    /// Started; continue from the checkpoint.
+    Resume,
+    /// Finished before the checkpoint: load its weights and move on.
+    Done,
+}
+
+pub(crate) fn position(ckpt: Option<&Checkpoint>, plan: StagePlan) -> Position {
+    match ckpt {
+        None => Position::Fresh,
+        Some(c) if c.state().step >= plan.end() => Position::Done,
+        Some(c) if c.state().stage == plan.name => Position::Resume,
+        Some(c) if c.state().step > plan.offset => Position::Done,
+        Some(_) => Position::Fresh,
+    }
+}
+
+/// The resume state of a started stage.
+pub(crate) fn resume_state<M: Module>(
+    ctx: &StageContext<'_>,
+    ckpt: &Checkpoint,
+    plan: StagePlan,
+    ema: Option<Ema<M>>,
+) -> Result<StageResume<M>, TrainError> {
+    let s = ckpt.state();
+    Ok(StageResume {
+        done: s.step - plan.offset,
+        optim: ckpt.load_optimizer("optimizer", ctx.optimizer.init())?,
+        loader: s.loader,
+        ema,
+        elapsed_secs: s.elapsed_secs,
+    })
+}
+
+/// A model initialised from the run's seed and the stage (independent of resumes).
+pub(crate) fn seeded_init<M>(
+    ctx: &StageContext<'_>,
+    plan: StagePlan,
+    init: impl FnOnce(&Device) -> M,
+) -> M {
+    ctx.device
+        .seed(derive_seed(ctx.seed ^ INIT_STREAM, plan.offset));
+    init(&ctx.device)
+}
+
+/// The loader of a stage over the training episodes of `data`.
+pub(crate) fn loader(
+    ctx: &StageContext<'_>,
+    run: &RunConfig,
+    data: ReplayData,
+    sampler: &SamplerConfig,
+    plan: StagePlan,
+) -> Result<BatchLoader, TrainError> {
+    let (train, _val) = SequenceSampler::split(&data, sampler);
+    Ok(BatchLoader::new(
+        Arc::new(data),
+        train,
+        run.profile.train.batch_size,
+        derive_seed(ctx.seed ^ LOADER_STREAM, plan.offset),
+    )?)
+}
+
+/// The sampler of frame-wise stages (VAE, mapping): windows of one row.
+pub(crate) fn frame_sampler(run: &RunConfig) -> SamplerConfig {
+    let t = &run.profile.train;
+    SamplerConfig {
+        val_ratio: t.val_ratio,
+        seed: t.seed,
+        batch_size: t.batch_size,
+        ..SamplerConfig::diffusion_policy(1, 1, 1)
+    }
+}
+
+fn obs_sampler(run: &RunConfig, spec: &DataSpec) -> SamplerConfig {
+    let h = &run.profile.horizon;
+    let t = &run.profile.train;
+    let mut s = SamplerConfig {
+        val_ratio: t.val_ratio,
+        seed: t.seed,
+        batch_size: t.batch_size,
+        ..SamplerConfig::diffusion_policy(h.horizon, h.n_obs_steps, h.n_action_steps)
+    };
+    for key in spec
+        .cameras
+        .iter()
+        .map(String::as_str)
+        .chain([prepare::STATE, TACTILE])
+    {
+        s = s.with_first_k(key, h.n_obs_steps);
+    }
+    s
+}
+
+/// The observation windows of a training batch.
+pub(crate) fn raw_obs<'a>(batch: &'a Batch, spec: &DataSpec) -> Result<RawObs<'a>, TrainError> {
+    let state = batch.get(prepare::STATE)?;
+    let (b, frames) = (state.shape[0], state.shape[1]);
+    let Column::F32(s) = &state.data else {
+        return Err(TrainError::Model {
+            stage: "diffusion",
+            reason: "state is not float".into(),
+        });
+    };
+    let mut images = Vec::new();
+    for key in &spec.cameras {
+        match &batch.get(key)?.data {
+            Column::U8(v) => images.push(std::borrow::Cow::Borrowed(v.as_slice())),
+            Column::F32(_) => {
+                return Err(TrainError::Model {
+                    stage: "diffusion",
+                    reason: format!("{key} is not u8 images"),
+                });
+            }
+        }
+    }
+    let tactile = match (spec.tactile, batch.get(TACTILE)) {
+        (None, _) | (_, Err(_)) => None,
+        (Some(_), Ok(a)) => Some(match &a.data {
+            Column::F32(v) => RawTactile::Array(std::borrow::Cow::Borrowed(v.as_slice())),
+            Column::U8(v) => RawTactile::Digit(std::borrow::Cow::Borrowed(v.as_slice())),
+        }),
+    };
+    Ok(RawObs {
+        batch: b,
+        frames,
+        state: s.clone(),
+        images,
+        image_size: spec.image_size,
+        tactile,
+    })
+}
+
+/// The image pipeline of a run.
+pub fn image_pipeline(run: &RunConfig) -> ImagePipeline {
+    ImagePipeline {
+        downsample: run.downsample(),
+        crop: run.crop_size(),
+    }
+}
+
+/// The run's noise scheduler.
+///
+/// # Errors
+/// [`TrainError::Model`] for a bad schedule setting.
+pub fn scheduler(profile: &Profile) -> Result<NoiseScheduler, TrainError> {
+    NoiseScheduler::new(
+        NoiseSchedulerConfig::new()
+            .with_train_steps(profile.diffusion.train_timesteps)
+            .with_inference_steps(profile.diffusion.inference_steps),
+    )
+    .map_err(|e| TrainError::Model {
+        stage: "diffusion",
+        reason: e.to_string(),
+    })
+}
+
+/// Adds the earlier stages' frozen parts to a diffusion-stage checkpoint.
+pub(crate) type Frozen<'f> = dyn Fn(
+        super::checkpoint::CheckpointWriter,
+    ) -> Result<super::checkpoint::CheckpointWriter, super::checkpoint::CheckpointError>
+    + 'f;
+
+/// The diffusion stage: the denoiser over the trajectory `traj_key` of `data`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn train_denoiser(
+    ctx: &mut StageContext<'_>,
+    common: Common<'_>,
+    config: &DenoiserConfig,
+    data: ReplayData,
+    traj_key: &str,
+    plan: StagePlan,
+    ckpt: Option<&Checkpoint>,
+    frozen: &Frozen<'_>,
+) -> Result<Denoiser, TrainError> {
+    let model_err = |e: super::super::methods::denoiser::DenoiserError| TrainError::Model {
+        stage: "diffusion",
+        reason: e.to_string(),
+    };
+    let init = |d: &Device| config.init(d).map_err(model_err);
+    let ema_config = common.run.profile.train.ema.clone();
+    let mut model = seeded_init(ctx, plan, init)?;
+    let pos = position(ckpt, plan);
+    let mut resume = None;
+    if let (Some(c), Position::Resume | Position::Done) = (ckpt, &pos) {
+        model = c.load_module("denoiser", model)?;
+        let ema_model = c.load_module("ema", init(&ctx.device)?)?;
+        let ema = Ema::from_parts(
+            ema_model,
+            c.state().ema_step.unwrap_or(0),
+            ema_config.clone(),
+        );
+        if matches!(pos, Position::Done) {
+            return Ok(ema.model);
+        }
+        resume = Some(resume_state(ctx, c, plan, Some(ema))?);
+    }
+    let mut keep: Vec<String> = common.spec.cameras.clone();
+    keep.extend([
+        prepare::STATE.to_owned(),
+        TACTILE.to_owned(),
+        traj_key.to_owned(),
+    ]);
+    let (ends, arrays) = data.into_parts();
+    let arrays = arrays
+        .into_iter()
+        .filter(|(k, _)| keep.contains(k))
+        .collect();
+    let data = ReplayData::from_arrays(ends, arrays)?;
+    let mut loader = loader(
+        ctx,
+        common.run,
+        data,
+        &obs_sampler(common.run, common.spec),
+        plan,
+    )?;
+    let schedule = scheduler(&common.run.profile)?;
+    let pipeline = image_pipeline(common.run);
+    let (seed, device, spec) = (ctx.seed, ctx.device.clone(), common.spec);
+    let j = common.run.profile.diffusion.train_timesteps;
+    let mut loss_fn = |m: &Denoiser, batch: &Batch, global: u64| -> Result<Tensor<1>, TrainError> {
+        let obs: ObsBatch = {
+            let raw = raw_obs(batch, spec)?;
+            let mut crop = SplitMix64::new(derive_seed(seed ^ CROP_STREAM, global));
+            pipeline.obs_batch(&raw, spec, Some(&mut crop), &device)?
+        };
+        let traj = batch.get(traj_key)?;
+        let y0: Tensor<3> = traj.to_tensor(&device)?;
+        let mut rng = SplitMix64::new(derive_seed(seed ^ TIMESTEP_STREAM, global));
+        let t: Vec<usize> = (0..traj.shape[0]).map(|_| rng.below(j)).collect();
+        m.loss(obs, y0, &t, &schedule).map_err(model_err)
+    };
+    let norms = common.norms;
+    let save =
+        |w: super::checkpoint::CheckpointWriter, m: &Denoiser, ema: Option<&Ema<Denoiser>>| {
+            let mut w = frozen(w)?
+                .module("denoiser", m)?
+                .json("normalizers", norms)?;
+            if let Some(e) = ema {
+                w = w.module("ema", &e.model)?;
+            }
+            Ok(w)
+        };
+    let (_, ema) = super::stage::run_stage(
+        ctx,
+        plan,
+        model,
+        resume,
+        |m| Some(Ema::new(m, ema_config)),
+        &mut loader,
+        &mut loss_fn,
+        &save,
+    )?;
+    ema.map(|e| e.model).ok_or(TrainError::Model {
+        stage: "diffusion",
+        reason: "the diffusion stage has no EMA".into(),
+    })
+}

@@ -1,0 +1,275 @@
+//! One training stage: the optimisation loop shared by the VAE, mapping and diffusion
+//! stages of every method.
+//!
+//! Per step `s` (global over the stages of a run): `device.seed(derive_seed(seed, s))`,
+//! the next batch, the stage's loss, a finiteness check **before** the update (a NaN loss
+//! stops the run with the step number and leaves the last good checkpoint as it was),
+//! backward, AdamW at the cosine-with-warm-up rate, the EMA update where there is one, a
+//! JSONL line, and every `checkpoint_every` steps (and at the end of the stage) an atomic
+//! checkpoint with the stage's module, optimizer, loader position and EMA.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Tensor};
+
+use super::checkpoint::{CheckpointError, CheckpointMeta, CheckpointWriter, TrainState};
+use super::ema::Ema;
+use super::loader::{Batch, BatchLoader, LoaderState};
+use super::log::LossLog;
+use super::manager::CheckpointManager;
+use super::rng::derive_seed;
+use super::schedule::{CosineWithWarmup, OptimizerSettings};
+
+/// What can stop training, named.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrainError {
+    /// Data preparation failed (a missing key is named).
+    #[error(transparent)]
+    Prepare(#[from] super::prepare::PrepareError),
+    /// Sampling failed.
+    #[error(transparent)]
+    Sampler(#[from] super::sampler::SamplerError),
+    /// The profile and dataset do not give a model.
+    #[error("model config: {0}")]
+    Build(#[from] crate::methods::build::BuildError),
+    /// A checkpoint could not be written or read.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// The loss log failed.
+    #[error(transparent)]
+    Log(#[from] super::log::LogError),
+    /// A network rejected its input.
+    #[error("{stage} stage: {reason}")]
+    Model {
+        /// The stage.
+        stage: &'static str,
+        /// The cause.
+        reason: String,
+    },
+    /// The loss became NaN or infinite; nothing after the last good checkpoint was saved.
+    #[error(
+        "training diverged in the {stage} stage: loss {loss} at step {step} is not finite; the last good checkpoint is {}",
+        last_good.as_ref().map_or_else(|| "none (no checkpoint was written yet)".to_owned(), |p| p.display().to_string())
+    )]
+    Diverged {
+        /// The stage.
+        stage: &'static str,
+        /// The run's global step.
+        step: u64,
+        /// The loss value.
+        loss: f64,
+        /// The newest checkpoint on disk.
+        last_good: Option<PathBuf>,
+    },
+    /// The run folder already holds a run and `--resume` was not given.
+    #[error(
+        "{0}: already holds a training run (pass resume to continue it, or choose another folder)"
+    )]
+    Exists(PathBuf),
+    /// Writing the run folder failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+/// Progress reports for a front end (progress bars).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Event<'a> {
+    /// A stage starts (or resumes at `done`).
+    Stage {
+        /// The stage.
+        name: &'a str,
+        /// Steps already done.
+        done: u64,
+        /// Steps in the stage.
+        total: u64,
+    },
+    /// A step finished.
+    Step {
+        /// Stage-local step count (1-based).
+        step: u64,
+        /// Its loss.
+        loss: f64,
+    },
+    /// A checkpoint was written.
+    Checkpoint {
+        /// Its directory.
+        path: &'a std::path::Path,
+    },
+}
+
+/// Where a stage sits in a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StagePlan {
+    /// `vae`, `mapping` or `diffusion`.
+    pub name: &'static str,
+    /// Global step at which the stage starts.
+    pub offset: u64,
+    /// Steps in the stage.
+    pub steps: u64,
+}
+
+impl StagePlan {
+    /// The global step after the stage.
+    pub fn end(&self) -> u64 {
+        self.offset + self.steps
+    }
+}
+
+/// What a stage resumes from.
+pub struct StageResume<M: Module> {
+    /// Stage-local steps done.
+    pub done: u64,
+    /// The optimizer, its state loaded.
+    pub optim: ModuleOptimizer,
+    /// The loader position.
+    pub loader: LoaderState,
+    /// The EMA, if the stage has one.
+    pub ema: Option<Ema<M>>,
+    /// Training seconds before the resume.
+    pub elapsed_secs: f64,
+}
+
+/// The run-wide settings a stage needs.
+pub struct StageContext<'a> {
+    /// Base seed.
+    pub seed: u64,
+    /// The training device (autodiff).
+    pub device: Device,
+    /// Checkpoint directory with keep-last-K.
+    pub manager: &'a CheckpointManager,
+    /// Method, profile, config.
+    pub meta: &'a CheckpointMeta,
+    /// AdamW settings.
+    pub optimizer: &'a OptimizerSettings,
+    /// Warm-up steps.
+    pub warmup_steps: u64,
+    /// Checkpoint period.
+    pub checkpoint_every: u64,
+    /// The run folder (loss logs go here).
+    pub run_dir: PathBuf,
+    /// Progress sink.
+    pub progress: &'a mut dyn FnMut(Event<'_>),
+    /// Training seconds of earlier stages.
+    pub elapsed_secs: f64,
+}
+
+/// The loss of one batch: `(model, batch, global step) → scalar loss`.
+pub type LossFn<'f, M> = dyn FnMut(&M, &Batch, u64) -> Result<Tensor<1>, TrainError> + 'f;
+/// Adds the stage's parts (and the earlier stages' frozen ones) to a checkpoint.
+pub type SaveFn<'f, M> =
+    dyn Fn(CheckpointWriter, &M, Option<&Ema<M>>) -> Result<CheckpointWriter, CheckpointError> + 'f;
+
+fn scalar(loss: &Tensor<1>, stage: &'static str) -> Result<f64, TrainError> {
+    loss.clone()
+        .into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .ok()
+        .and_then(|v| v.first().copied())
+        .map(f64::from)
+        .ok_or(TrainError::Model {
+            stage,
+            reason: "the loss is not a scalar".into(),
+        })
+}
+
+/// Runs (or resumes) a stage and returns the trained module and its EMA.
+///
+/// # Errors
+/// [`TrainError`]: a diverged loss names the step and the last good checkpoint.
+#[allow(clippy::too_many_arguments)]
+pub fn run_stage<M: Module>(
+    ctx: &mut StageContext<'_>,
+    plan: StagePlan,
+    mut model: M,
+    resume: Option<StageResume<M>>,
+    new_ema: impl FnOnce(&M) -> Option<Ema<M>>,
+    loader: &mut BatchLoader,
+    loss_fn: &mut LossFn<'_, M>,
+    save: &SaveFn<'_, M>,
+) -> Result<(M, Option<Ema<M>>), TrainError> {
+    let log_path = ctx.run_dir.join(format!("loss_{}.jsonl", plan.name));
+    let (done, mut optim, mut ema, mut elapsed, mut log) = match resume {
+        Some(r) => {
+            loader.restore(r.loader);
+            let log = LossLog::resume(&log_path, r.done)?;
+            (r.done, r.optim, r.ema, r.elapsed_secs, log)
+        }
+        None => {
+            let ema = new_ema(&model);
+            (
+                0,
+                ctx.optimizer.init(),
+                ema,
+                ctx.elapsed_secs,
+                LossLog::create(&log_path)?,
+            )
+        }
+    };
+    let schedule = CosineWithWarmup::new(ctx.optimizer.lr, ctx.warmup_steps, plan.steps);
+    (ctx.progress)(Event::Stage {
+        name: plan.name,
+        done,
+        total: plan.steps,
+    });
+    let mut clock = Instant::now();
+    for local in done..plan.steps {
+        let global = plan.offset + local;
+        ctx.device.seed(derive_seed(ctx.seed, global));
+        let batch = loader.next_batch()?;
+        let loss = loss_fn(&model, &batch, global)?;
+        let value = scalar(&loss, plan.name)?;
+        if !value.is_finite() {
+            return Err(TrainError::Diverged {
+                stage: plan.name,
+                step: global + 1,
+                loss: value,
+                last_good: ctx.manager.latest()?,
+            });
+        }
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        let lr = schedule.lr(local);
+        model = optim.step(lr, model, grads);
+        if let Some(e) = ema.as_mut() {
+            e.update(&model).map_err(|e| TrainError::Model {
+                stage: plan.name,
+                reason: e.to_string(),
+            })?;
+        }
+        elapsed += clock.elapsed().as_secs_f64();
+        clock = Instant::now();
+        log.log(local + 1, value, lr, elapsed)?;
+        (ctx.progress)(Event::Step {
+            step: local + 1,
+            loss: value,
+        });
+        if (local + 1) % ctx.checkpoint_every == 0 || local + 1 == plan.steps {
+            let state = TrainState {
+                step: global + 1,
+                stage: plan.name.to_owned(),
+                loader: loader.state(),
+                seed: ctx.seed,
+                ema_step: ema.as_ref().map(|e| e.optimization_step),
+                elapsed_secs: elapsed,
+                extra: serde_json::json!({ "stage_step": local + 1 }),
+            };
+            let writer =
+                CheckpointWriter::new(ctx.meta.clone(), state).optimizer("optimizer", &optim)?;
+            let writer = save(writer, &model, ema.as_ref())?;
+            let path = ctx.manager.save(global + 1, writer)?;
+            (ctx.progress)(Event::Checkpoint { path: &path });
+            clock = Instant::now();
+        }
+    }
+    ctx.elapsed_secs = elapsed;
+    Ok((model, ema))
+}
