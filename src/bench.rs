@@ -30,6 +30,8 @@ pub enum Bench {
     Control(ControlBenchArgs),
     /// Tactile synthesis vs mj_step, Digit360 frame time, camera frame time.
     Sensors(crate::bench_sensors::SensorBenchArgs),
+    /// Policy replanning latency (batch 1 and 8), training step time, peak memory.
+    Policy(crate::bench_policy::PolicyBenchArgs),
 }
 
 /// Arguments of `cgp bench control`.
@@ -67,6 +69,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     match &args.which {
         Bench::Control(a) => control(a),
         Bench::Sensors(a) => crate::bench_sensors::run(a),
+        Bench::Policy(a) => crate::bench_policy::run(a),
     }
 }
 

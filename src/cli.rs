@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use crate::{bench, collect, demo, doctor, record, replay, robots, sensors, tasks_cmd};
+use crate::{bench, collect, demo, doctor, record, replay, robots, sensors, tasks_cmd, train_cmd};
 
 /// cgp: Contact-Grounded Policy in MuJoCo, headless.
 #[derive(Debug, Parser)]
@@ -34,6 +34,8 @@ pub enum Command {
     Replay(replay::ReplayArgs),
     /// Write a rerun recording of a scripted scenario.
     Record(record::RecordArgs),
+    /// Train a policy (cgp, dp-vt, dp-vm) on a collected dataset.
+    Train(train_cmd::TrainArgs),
     /// Run a benchmark and print the measured figures.
     Bench(bench::BenchArgs),
 }
@@ -50,6 +52,7 @@ pub fn main() -> ExitCode {
         Command::Collect(args) => collect::run(&args),
         Command::Replay(args) => replay::run(&args),
         Command::Record(args) => record::run(&args),
+        Command::Train(args) => train_cmd::run(&args),
         Command::Bench(args) => bench::run(&args),
     };
     match result {

@@ -2,6 +2,7 @@
 //! together. Only this package sees both cgp-tasks and cgp-policy.
 
 pub mod bench;
+pub mod bench_policy;
 pub mod bench_sensors;
 pub mod cli;
 pub mod collect;
@@ -13,4 +14,5 @@ pub mod replay;
 pub mod robots;
 pub mod sensors;
 pub mod tasks_cmd;
+pub mod train_cmd;
 pub mod viz;

@@ -1,0 +1,333 @@
+//! `cgp bench policy`: per method and profile, the latency of one replanning (observation
+//! encoding, 8 DDIM steps, and for CGP the decoding and mapping) at batch 1 and batch 8,
+//! the time of one training step at the profile's batch size (64), and the peak memory;
+//! then the CGP / DP latency ratios.
+//!
+//! Networks are freshly initialised (latency does not depend on the weights) for the
+//! DG-5F robot (state 27, target 29, 748 × 3 taxels) with the profile's camera size. Each
+//! (profile, method) runs in its own child process, so the reported peak resident memory
+//! (`VmHWM`) is that configuration's alone.
+
+use std::borrow::Cow;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use burn::optim::GradientsParams;
+use cgp_policy::backend::device_by_name;
+use cgp_policy::methods::Method;
+use cgp_policy::methods::build::{DataSpec, RunConfig, TactileSpec};
+use cgp_policy::profile::Profile;
+use cgp_policy::train::SplitMix64;
+use cgp_policy::train::prepare::{RawObs, RawTactile};
+use cgp_policy::train::run::{image_pipeline, scheduler};
+use cgp_policy::trained::TrainedPolicy;
+use clap::Args;
+use serde::{Deserialize, Serialize};
+
+/// Arguments of `cgp bench policy`.
+#[derive(Debug, Clone, Args)]
+pub struct PolicyBenchArgs {
+    /// Profiles (built-in names or TOML files), comma-separated.
+    #[arg(long, default_value = "cpu,paper", value_delimiter = ',')]
+    pub profiles: Vec<String>,
+    /// Methods, comma-separated.
+    #[arg(long, default_value = "cgp,dp-vt,dp-vm", value_delimiter = ',')]
+    pub methods: Vec<String>,
+    /// Timed replannings per batch size; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
+    /// Timed training steps; the median is reported (0 skips training).
+    #[arg(long, default_value_t = 3)]
+    pub train_steps: usize,
+    /// Training batch (default: the profile's `train.batch_size`).
+    #[arg(long)]
+    pub train_batch: Option<usize>,
+    /// Device: flex, or cuda / wgpu in builds with those features.
+    #[arg(long, default_value = "flex")]
+    pub device: String,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Internal: measure one `profile:method` in this process.
+    #[arg(long, hide = true)]
+    pub single: Option<String>,
+}
+
+/// One configuration's figures.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PolicyBench {
+    profile: String,
+    method: String,
+    params: usize,
+    latency_b1_ms: f64,
+    latency_b8_ms: f64,
+    denoise_b1_ms: f64,
+    train_batch: usize,
+    train_step_ms: Option<f64>,
+    peak_rss_mib: f64,
+}
+
+fn dg5f(profile: &Profile) -> DataSpec {
+    DataSpec {
+        state_dim: 27,
+        action_dim: 29,
+        n_hand: 20,
+        tactile: Some(TactileSpec::Array { taxels: 748 }),
+        cameras: vec!["agentview_image".into(), "wristview_image".into()],
+        image_size: profile.vision.image_size,
+    }
+}
+
+/// Synthetic observation windows: a valid state, random images and contact forces.
+fn raw_obs(spec: &DataSpec, batch: usize, frames: usize, seed: u64) -> RawObs<'static> {
+    let mut rng = SplitMix64::new(seed);
+    let n = batch * frames;
+    let mut state = Vec::with_capacity(n * spec.state_dim);
+    for _ in 0..n {
+        state.extend([0.1, -0.2, 0.3, 1.0, 0.0, 0.0, 0.0]);
+        state.extend((0..spec.n_hand).map(|_| rng.below(1000) as f32 / 1000.0 - 0.5));
+    }
+    let [h, w] = spec.image_size;
+    let image = |rng: &mut SplitMix64| -> Vec<u8> {
+        (0..n * h * w * 3).map(|_| rng.below(256) as u8).collect()
+    };
+    let images = spec
+        .cameras
+        .iter()
+        .map(|_| Cow::Owned(image(&mut rng)))
+        .collect();
+    let tactile: Vec<f32> = (0..n * 748 * 3)
+        .map(|_| rng.below(1000) as f32 / 500.0 - 1.0)
+        .collect();
+    RawObs {
+        batch,
+        frames,
+        state,
+        images,
+        image_size: spec.image_size,
+        tactile: spec.tactile.map(|_| RawTactile::Array(Cow::Owned(tactile))),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| {
+                l.split_whitespace()
+                    .nth(1)
+                    .and_then(|v| v.parse::<f64>().ok())
+            })
+        })
+        .map_or(f64::NAN, |kib| kib / 1024.0)
+}
+
+fn latency(
+    policy: &mut TrainedPolicy,
+    raw: &RawObs<'_>,
+    repeats: usize,
+) -> anyhow::Result<(f64, f64)> {
+    policy.plan_batch(raw)?; // warm-up
+    let (mut total, mut denoise) = (Vec::new(), Vec::new());
+    for _ in 0..repeats.max(1) {
+        let plans = policy.plan_batch(raw)?;
+        let timing = plans.first().context("empty plan batch")?.timing;
+        total.push(timing.total_secs * 1e3);
+        denoise.push(timing.denoise_secs * 1e3);
+    }
+    Ok((median(total), median(denoise)))
+}
+
+fn train_step_ms(
+    run: &RunConfig,
+    device: &burn::tensor::Device,
+    batch: usize,
+    steps: usize,
+) -> anyhow::Result<Option<f64>> {
+    if steps == 0 {
+        return Ok(None);
+    }
+    let device = device.clone().autodiff();
+    let config = run.model.denoiser();
+    let mut model = config.init(&device)?;
+    let mut optim = run.profile.train.optimizer.init();
+    let schedule = scheduler(&run.profile)?;
+    let pipeline = image_pipeline(run);
+    let h = &run.profile.horizon;
+    let raw = raw_obs(&run.data, batch, h.n_obs_steps, 3);
+    let mut times = Vec::new();
+    for step in 0..=steps {
+        let start = Instant::now();
+        let mut crop = SplitMix64::new(step as u64);
+        let obs = pipeline.obs_batch(&raw, &run.data, Some(&mut crop), &device)?;
+        let y0 = burn::tensor::Tensor::<3>::random(
+            [batch, h.horizon, config.unet.input_dim],
+            burn::tensor::Distribution::Uniform(-1.0, 1.0),
+            &device,
+        );
+        let t: Vec<usize> = (0..batch)
+            .map(|i| (i * 37 + step) % run.profile.diffusion.train_timesteps)
+            .collect();
+        let loss = model.loss(obs, y0, &t, &schedule)?;
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(1e-4, model, grads);
+        let _ = device.sync();
+        if step > 0 {
+            times.push(start.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    Ok(Some(median(times)))
+}
+
+fn measure(
+    args: &PolicyBenchArgs,
+    profile_name: &str,
+    method_name: &str,
+) -> anyhow::Result<PolicyBench> {
+    let profile = Profile::by_name_or_path(profile_name)?;
+    let method = Method::from_name(method_name)?;
+    let device = device_by_name(&args.device)?;
+    let mut spec = dg5f(&profile);
+    if !method.uses_tactile() {
+        spec.tactile = None;
+    }
+    let run = RunConfig::new(method, &profile, &spec)?;
+    let params = {
+        use burn::module::Module;
+        match &run.model {
+            cgp_policy::methods::build::MethodModel::Cgp(c) => c
+                .init(&device)
+                .map_err(|e| anyhow::anyhow!("{e}"))?
+                .num_params(),
+            cgp_policy::methods::build::MethodModel::Diffusion(d) => d.init(&device)?.num_params(),
+        }
+    };
+    let mut policy = TrainedPolicy::untrained(run.clone(), &device)?;
+    let frames = profile.horizon.n_obs_steps;
+    let b1 = raw_obs(&spec, 1, frames, 1);
+    let b8 = raw_obs(&spec, 8, frames, 2);
+    let (latency_b1_ms, denoise_b1_ms) = latency(&mut policy, &b1, args.repeats)?;
+    let (latency_b8_ms, _) = latency(&mut policy, &b8, args.repeats.div_ceil(2))?;
+    drop(policy);
+    let train_batch = args.train_batch.unwrap_or(profile.train.batch_size);
+    let train_step_ms = train_step_ms(&run, &device, train_batch, args.train_steps)?;
+    Ok(PolicyBench {
+        profile: profile.name.clone(),
+        method: method.name().to_owned(),
+        params,
+        latency_b1_ms,
+        latency_b8_ms,
+        denoise_b1_ms,
+        train_batch,
+        train_step_ms,
+        peak_rss_mib: peak_rss_mib(),
+    })
+}
+
+fn child(args: &PolicyBenchArgs, profile: &str, method: &str) -> anyhow::Result<PolicyBench> {
+    let exe = std::env::current_exe().context("locating the cgp executable")?;
+    let mut cmd = std::process::Command::new(exe);
+    cmd.args([
+        "bench",
+        "policy",
+        "--json",
+        "--single",
+        &format!("{profile}:{method}"),
+    ])
+    .args([
+        "--repeats",
+        &args.repeats.to_string(),
+        "--train-steps",
+        &args.train_steps.to_string(),
+        "--device",
+        &args.device,
+    ]);
+    if let Some(b) = args.train_batch {
+        cmd.args(["--train-batch", &b.to_string()]);
+    }
+    let out = cmd.output().context("running the benchmark child")?;
+    if !out.status.success() {
+        bail!(
+            "{profile}:{method}: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    serde_json::from_slice(&out.stdout)
+        .with_context(|| format!("{profile}:{method}: unreadable child output"))
+}
+
+/// Runs `cgp bench policy`.
+///
+/// # Errors
+/// An unknown profile, method or device, or a failed measurement, named.
+pub fn run(args: &PolicyBenchArgs) -> anyhow::Result<ExitCode> {
+    if let Some(single) = &args.single {
+        let (profile, method) = single
+            .split_once(':')
+            .context("--single takes profile:method")?;
+        println!(
+            "{}",
+            serde_json::to_string(&measure(args, profile, method)?)?
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    for m in &args.methods {
+        Method::from_name(m)?;
+    }
+    let mut rows = Vec::new();
+    for profile in &args.profiles {
+        Profile::by_name_or_path(profile)?;
+        for method in &args.methods {
+            let row = child(args, profile, method)?;
+            if !args.json {
+                eprintln!("measured {profile}:{method}");
+            }
+            rows.push(row);
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "| profile | method | params | replan b1 ms | DDIM b1 ms | replan b8 ms | train step ms (batch) | peak RSS MiB |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+    for r in &rows {
+        let train = r
+            .train_step_ms
+            .map_or_else(|| "—".to_owned(), |t| format!("{t:.0} ({})", r.train_batch));
+        println!(
+            "| {} | {} | {:.2} M | {:.1} | {:.1} | {:.1} | {} | {:.0} |",
+            r.profile,
+            r.method,
+            r.params as f64 / 1e6,
+            r.latency_b1_ms,
+            r.denoise_b1_ms,
+            r.latency_b8_ms,
+            train,
+            r.peak_rss_mib
+        );
+    }
+    let mut names: Vec<&str> = rows.iter().map(|r| r.profile.as_str()).collect();
+    names.dedup();
+    for profile in names {
+        let of = |m: &str| rows.iter().find(|r| r.method == m && r.profile == profile);
+        if let (Some(c), Some(vt), Some(vm)) = (of("cgp"), of("dp-vt"), of("dp-vm")) {
+            println!(
+                "{profile}: CGP / DP-VT latency {:.2}x (b1), {:.2}x (b8); CGP / DP-VM {:.2}x (b1), {:.2}x (b8)",
+                c.latency_b1_ms / vt.latency_b1_ms,
+                c.latency_b8_ms / vt.latency_b8_ms,
+                c.latency_b1_ms / vm.latency_b1_ms,
+                c.latency_b8_ms / vm.latency_b8_ms
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

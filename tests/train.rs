@@ -1,0 +1,399 @@
+//! End-to-end tests of `cgp train` on a tiny real dataset (two scripted box-flip demos,
+//! 24 × 32 cameras): every method learns on it (the loss of every stage falls by a measured
+//! margin), the trained policies load and plan, `--resume` continues bit-exactly, a NaN
+//! loss stops with the step and keeps the last good checkpoint, and bad input is refused
+//! by name.
+//!
+//! The diffusion loss of this U-Net sits near 1.0 for its first few hundred steps and then
+//! falls (the PyTorch original does the same at these widths; see the README, "Training
+//! profiles"), so in the seconds a test can spend it falls about 2×, not 10×: the
+//! thresholds below are the measured drops with a margin. The VAE falls more than 10×.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use cgp_data::{ArrayData, Dataset};
+use cgp_env::observation::{CameraConfig, Observation, ObservationHistory, Tactile};
+use cgp_policy::methods::Method;
+use cgp_policy::policy::Policy;
+use cgp_policy::profile::CPU_TOML;
+use cgp_policy::train::log;
+use cgp_policy::trained::TrainedPolicy;
+
+fn cgp(args: &[&str]) -> (bool, String) {
+    let output = Command::new(env!("CARGO_BIN_EXE_cgp"))
+        .args(args)
+        .output()
+        .expect("cgp runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    (output.status.success(), text)
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("cgp-train-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// Two box-flip demos with 24 × 32 cameras, collected once per test binary.
+fn dataset() -> &'static Path {
+    static DATA: OnceLock<PathBuf> = OnceLock::new();
+    DATA.get_or_init(|| {
+        let dir = scratch("data").join("box-flip");
+        let (ok, text) = cgp(&[
+            "collect",
+            "--task",
+            "box-flip",
+            "--episodes",
+            "2",
+            "--out",
+            s(&dir),
+            "--seed",
+            "0",
+            "--workers",
+            "2",
+            "--camera-height",
+            "24",
+            "--camera-width",
+            "32",
+            "--quiet",
+        ]);
+        assert!(ok, "{text}");
+        dir
+    })
+}
+
+/// The cpu profile shrunk to seconds: tiny widths, 24 × 32 images, lr 1e-3.
+fn tiny_profile(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
+    let mut t = CPU_TOML.replace("name = \"cpu\"", "name = \"tiny\"");
+    for (from, to) in [
+        ("down_dims = [64, 128, 256]", "down_dims = [32, 64]"),
+        ("step_embed_dim = 64", "step_embed_dim = 32"),
+        (
+            "widths = [16, 32, 64, 128]\nblocks_per_stage",
+            "widths = [16, 16, 16, 16]\nblocks_per_stage",
+        ),
+        ("num_keypoints = 32", "num_keypoints = 8"),
+        ("image_size = [90, 160]", "image_size = [24, 32]"),
+        ("downsample = 2", "downsample = 1"),
+        ("crop_size = [40, 72]", "crop_size = [22, 29]"),
+        ("widths = [16, 32, 64]", "widths = [16, 16]"),
+        ("mlp_widths = [256, 256]", "mlp_widths = [64]"),
+        ("batch_size = 64", "batch_size = 32"),
+        ("warmup_steps = 100", "warmup_steps = 10"),
+        ("vae_steps = 600", "vae_steps = 150"),
+        ("mapping_steps = 600", "mapping_steps = 150"),
+        ("diffusion_steps = 1500", "diffusion_steps = 400"),
+        ("checkpoint_every = 250", "checkpoint_every = 100"),
+        ("val_ratio = 0.02", "val_ratio = 0.0"),
+        ("lr = 3e-4", "lr = 1e-3"),
+    ] {
+        assert!(t.contains(from), "the cpu profile no longer has {from:?}");
+        t = t.replace(from, to);
+    }
+    let path = dir.join("tiny.toml");
+    std::fs::write(&path, edit(t)).expect("profile written");
+    path
+}
+
+fn train(method: &str, out: &Path, profile: &Path, extra: &[&str]) -> (bool, String) {
+    let mut args = vec![
+        "train",
+        "--method",
+        method,
+        "--data",
+        s(dataset()),
+        "--out",
+        s(out),
+        "--profile",
+        s(profile),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    cgp(&args)
+}
+
+/// Mean loss of the first and last `k` steps of a stage's log.
+fn drop_ratio(run: &Path, stage: &str, k: usize) -> f64 {
+    let records = log::read(run.join(format!("loss_{stage}.jsonl"))).expect("loss log");
+    assert!(records.len() >= 2 * k, "{stage}: {} steps", records.len());
+    let mean = |r: &[log::LossRecord]| r.iter().map(|x| x.loss).sum::<f64>() / r.len() as f64;
+    let (first, last) = (mean(&records[..k]), mean(&records[records.len() - k..]));
+    eprintln!(
+        "{}: {stage} loss {first:.5} -> {last:.5} ({:.1}x)",
+        run.display(),
+        first / last
+    );
+    first / last
+}
+
+/// The first two frames of episode 0 as an observation history.
+fn history() -> ObservationHistory {
+    let data = Dataset::open(dataset()).expect("opens");
+    let row = |key: &str, r: usize| -> ArrayData { data.read_rows(key, r..r + 1).expect("row") };
+    let mut h = ObservationHistory::new(2);
+    for r in 0..2 {
+        let mut images = Vec::new();
+        for cam in ["agentview_image", "wristview_image"] {
+            images.extend_from_slice(row(cam, r).as_u8().expect("u8"));
+        }
+        let state = row("state", r);
+        let state: Vec<f64> = match state.as_f32() {
+            Some(v) => v.iter().map(|&x| f64::from(x)).collect(),
+            None => state.as_f64().expect("f64").to_vec(),
+        };
+        h.push(Observation {
+            time_secs: r as f64 * 0.2,
+            images,
+            camera: CameraConfig {
+                height: 24,
+                width: 32,
+            },
+            tactile: Tactile::Array(row("tactile", r).as_f32().expect("f32").to_vec()),
+            state,
+        });
+    }
+    h
+}
+
+/// The least fall of the diffusion loss over its 400 steps (mean of the first 20 steps
+/// over the mean of the last 20).
+const DIFFUSION_DROP: f64 = 1.3;
+
+#[test]
+fn every_method_learns_on_a_tiny_real_dataset_and_its_policy_plans() {
+    let dir = scratch("overfit");
+    // a wider U-Net leaves the initial plateau sooner (PyTorch's too)
+    let profile = tiny_profile(&dir, |t| {
+        t.replace("down_dims = [32, 64]", "down_dims = [128, 256]")
+    });
+    let device = cgp_policy::backend::default_device();
+    for method in ["cgp", "dp-vt", "dp-vm"] {
+        let run = dir.join(method);
+        let (ok, text) = train(method, &run, &profile, &[]);
+        assert!(ok, "{method}: {text}");
+        assert!(text.contains("checkpoint:"), "{text}");
+        let ratio = drop_ratio(&run, "diffusion", 20);
+        assert!(
+            ratio >= DIFFUSION_DROP,
+            "{method}: diffusion loss fell only {ratio:.2}x"
+        );
+        if method == "cgp" {
+            for (stage, want) in [("vae", 10.0), ("mapping", 2.0)] {
+                let r = drop_ratio(&run, stage, 10);
+                assert!(
+                    r >= want,
+                    "cgp {stage} loss fell only {r:.1}x, expected {want}x"
+                );
+            }
+        }
+        let m = Method::from_name(method).expect("method");
+        let mut policy = TrainedPolicy::load(&run, Some((m, "tiny")), &device).expect("loads");
+        let plan = policy.act(&history()).expect("plans");
+        assert_eq!(plan.targets.len(), 8, "T_a targets");
+        assert!(
+            plan.targets
+                .iter()
+                .all(|a| a.len() == 29 && a.iter().all(|v| v.is_finite()))
+        );
+        assert!(plan.timing.total_secs > 0.0);
+        if method == "cgp" {
+            assert_eq!(plan.predicted_states.len(), 16);
+            assert_eq!(plan.predicted_latents[0].len(), 32);
+            assert_eq!(plan.predicted_tactile[0].len(), 748 * 3);
+        } else {
+            assert!(plan.predicted_states.is_empty());
+        }
+        // loaded again from disk and reset: the same plan, bit for bit
+        let mut again = TrainedPolicy::load(&run, None, &device).expect("loads");
+        assert_eq!(again.act(&history()).expect("plans").targets, plan.targets);
+        policy.reset();
+        assert_eq!(policy.act(&history()).expect("plans").targets, plan.targets);
+        let err = TrainedPolicy::load(&run, Some((Method::DpVm, "tiny")), &device)
+            .err()
+            .filter(|_| method != "dp-vm")
+            .map(|e| e.to_string());
+        if let Some(err) = err {
+            assert!(err.contains("meta.json") && err.contains("dp-vm"), "{err}");
+        }
+        let err = TrainedPolicy::load(&run, Some((m, "paper")), &device)
+            .err()
+            .expect("other profile")
+            .to_string();
+        assert!(
+            err.contains("meta.json") && err.contains("profile"),
+            "{err}"
+        );
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("dir");
+    for entry in std::fs::read_dir(from).expect("dir") {
+        let path = entry.expect("entry").path();
+        let dst = to.join(path.file_name().expect("name"));
+        if path.is_dir() {
+            copy_dir(&path, &dst);
+        } else {
+            std::fs::copy(&path, &dst).expect("copies");
+        }
+    }
+}
+
+#[test]
+fn resume_continues_bit_exactly_in_every_stage() {
+    let dir = scratch("resume");
+    let profile = tiny_profile(&dir, |t| {
+        t.replace("vae_steps = 150", "vae_steps = 30")
+            .replace("mapping_steps = 150", "mapping_steps = 30")
+            .replace("diffusion_steps = 400", "diffusion_steps = 30")
+            .replace("checkpoint_every = 100", "checkpoint_every = 20")
+            .replace("checkpoint_keep = 3", "checkpoint_keep = 10")
+    });
+    let straight = dir.join("straight");
+    let (ok, text) = train("cgp", &straight, &profile, &[]);
+    assert!(ok, "{text}");
+    // Interrupted after step 20 (VAE), 40 (mapping) and 80 (diffusion): drop what came
+    // after, resume, and the logs and final weights must match the straight run.
+    for cut in [20u64, 40, 80] {
+        let resumed = dir.join(format!("cut{cut}"));
+        copy_dir(&straight, &resumed);
+        let ckpts = resumed.join("checkpoints");
+        for entry in std::fs::read_dir(&ckpts).expect("dir") {
+            let path = entry.expect("entry").path();
+            let step: u64 = path
+                .file_name()
+                .and_then(|n| n.to_str())
+                .and_then(|n| n.strip_prefix("step_"))
+                .and_then(|n| n.parse().ok())
+                .expect("step dir");
+            if step > cut {
+                std::fs::remove_dir_all(&path).expect("removed");
+            }
+        }
+        let (ok, text) = train("cgp", &resumed, &profile, &["--resume"]);
+        assert!(ok, "{text}");
+        for stage in ["vae", "mapping", "diffusion"] {
+            let a = log::read(straight.join(format!("loss_{stage}.jsonl"))).expect("log");
+            let b = log::read(resumed.join(format!("loss_{stage}.jsonl"))).expect("log");
+            let la: Vec<(u64, u64)> = a.iter().map(|r| (r.step, r.loss.to_bits())).collect();
+            let lb: Vec<(u64, u64)> = b.iter().map(|r| (r.step, r.loss.to_bits())).collect();
+            assert_eq!(la, lb, "cut at {cut}: {stage} losses differ");
+        }
+        let device = cgp_policy::backend::default_device();
+        let p1 = TrainedPolicy::load(&straight, None, &device)
+            .expect("loads")
+            .act(&history())
+            .expect("plans");
+        let p2 = TrainedPolicy::load(&resumed, None, &device)
+            .expect("loads")
+            .act(&history())
+            .expect("plans");
+        assert_eq!(p1.targets, p2.targets, "cut at {cut}");
+        assert_eq!(p1.predicted_latents, p2.predicted_latents, "cut at {cut}");
+    }
+    // resuming as another method is refused by name
+    let (ok, text) = train("dp-vt", &straight, &profile, &["--resume"]);
+    assert!(
+        !ok && text.contains("meta.json") && text.contains("method"),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_nan_loss_stops_with_the_step_and_keeps_the_last_good_checkpoint() {
+    let dir = scratch("nan");
+    let profile = tiny_profile(&dir, |t| {
+        t.replace("lr = 1e-3", "lr = 1e35")
+            .replace("warmup_steps = 10", "warmup_steps = 0")
+            .replace("checkpoint_every = 100", "checkpoint_every = 1")
+    });
+    let run = dir.join("run");
+    let (ok, text) = train("dp-vm", &run, &profile, &[]);
+    assert!(!ok, "{text}");
+    assert!(
+        text.contains("not finite") && text.contains("at step"),
+        "{text}"
+    );
+    let last = run.join("checkpoints");
+    let names: Vec<String> = std::fs::read_dir(&last)
+        .expect("checkpoints")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!names.is_empty(), "a good checkpoint was kept");
+    let newest = names.iter().max().expect("one");
+    assert!(
+        text.contains(newest.as_str()),
+        "the error names {newest}: {text}"
+    );
+    let ckpt = cgp_policy::train::Checkpoint::open_unchecked(last.join(newest))
+        .expect("the kept checkpoint is intact");
+    assert!(ckpt.state().step >= 1);
+}
+
+#[test]
+fn bad_input_is_refused_by_name() {
+    let dir = scratch("bad");
+    let profile = tiny_profile(&dir, |t| t);
+    let (ok, text) = train("dp-xx", &dir.join("r1"), &profile, &[]);
+    assert!(
+        !ok && text.contains("dp-xx") && text.contains("cgp, dp-vt, dp-vm"),
+        "{text}"
+    );
+    let (ok, text) = cgp(&[
+        "train",
+        "--method",
+        "cgp",
+        "--data",
+        s(dataset()),
+        "--out",
+        s(&dir.join("r2")),
+        "--profile",
+        "gpu",
+    ]);
+    assert!(!ok && text.contains("gpu"), "{text}");
+    let (ok, text) = train("dp-vm", &dir.join("r3"), &profile, &["--device", "tpu"]);
+    assert!(
+        !ok && text.contains("tpu") && text.contains("flex"),
+        "{text}"
+    );
+    // a dataset without tactile: fine for dp-vm's keys check, named for cgp
+    let no_tactile = dir.join("no-tactile");
+    copy_dir(dataset(), &no_tactile);
+    std::fs::remove_dir_all(no_tactile.join("data").join("tactile")).expect("removed");
+    let (ok, text) = cgp(&[
+        "train",
+        "--method",
+        "cgp",
+        "--data",
+        s(&no_tactile),
+        "--out",
+        s(&dir.join("r4")),
+        "--profile",
+        s(&profile),
+        "--quiet",
+    ]);
+    assert!(!ok && text.contains("tactile"), "{text}");
+    // an existing run is not overwritten without --resume
+    let run = dir.join("r5");
+    let short = tiny_profile(&dir, |t| {
+        t.replace("diffusion_steps = 400", "diffusion_steps = 2")
+    });
+    let (ok, text) = train("dp-vm", &run, &short, &[]);
+    assert!(ok, "{text}");
+    let (ok, text) = train("dp-vm", &run, &short, &[]);
+    assert!(
+        !ok && text.contains("already holds a training run"),
+        "{text}"
+    );
+}
