@@ -188,7 +188,7 @@ fn every_method_learns_on_a_tiny_real_dataset_and_its_policy_plans() {
         assert!(text.contains("checkpoint:"), "{text}");
         let ratio = drop_ratio(&run, "diffusion", 20);
         assert!(
-            ratio >= DIFFUSION_DROP,
+            ratio >= diffusion_drop(method),
             "{method}: diffusion loss fell only {ratio:.2}x"
         );
         if method == "cgp" {
