@@ -76,7 +76,7 @@ fn updating_the_ema_leaves_the_trained_model_alone() {
         .init(&device);
     let mut ema = Ema::new(&net, EmaConfig::default());
     let mut optim = burn::optim::AdamWConfig::new().init();
-    for step in 0..3 {
+    for step in 0..4 {
         let x = Tensor::<3>::ones([1, 8, 2], &device);
         let t = Tensor::<1>::from_floats([3.0], &device);
         let loss = net.forward(x, t, Tensor::<2>::ones([1, 4], &device)).mean();
@@ -89,8 +89,8 @@ fn updating_the_ema_leaves_the_trained_model_alone() {
             before,
             "the EMA update changed the trained model"
         );
-        // diffusion_policy's decay is 0 at the first update (a copy), then the EMA lags
-        if step > 0 {
+        // diffusion_policy's decay is 0 for the first two updates (copies), then it lags
+        if step >= 2 {
             assert_ne!(bits(&ema.model), before, "the EMA lags the model");
         }
     }
