@@ -17,7 +17,7 @@ use super::run::{
     Common, Position, frame_sampler, loader, position, resume_state, seeded_init, train_denoiser,
 };
 use super::sampler::{Column, ReplayArray, ReplayData};
-use super::stage::{StageContext, StagePlan, TrainError, run_stage};
+use super::stage::{StageContext, StagePlan, StageResume, TrainError, run_stage};
 use crate::mapping::Mapping;
 use crate::methods::build::{DataSpec, RunConfig, TactileSpec};
 use crate::methods::cgp::{CgpConfig, TactileVae};
@@ -134,6 +134,32 @@ pub(crate) fn train_cgp(
     Ok(vec![vae_plan, map_plan, diff_plan])
 }
 
+/// How a frame-wise stage (no EMA) starts from the checkpoint resumed from.
+enum Start<M: Module> {
+    /// Finished before the checkpoint: its weights.
+    Done(M),
+    /// To run: the model (loaded if the stage had started) and its resume state.
+    Run(M, Option<StageResume<M>>),
+}
+
+fn start<M: Module>(
+    ctx: &StageContext<'_>,
+    ckpt: Option<&Checkpoint>,
+    plan: StagePlan,
+    part: &str,
+    model: M,
+) -> Result<Start<M>, TrainError> {
+    Ok(match (ckpt, position(ckpt, plan)) {
+        (Some(c), Position::Done) => Start::Done(c.load_module(part, model)?),
+        (Some(c), Position::Resume) => {
+            let model = c.load_module(part, model)?;
+            let resume = resume_state(ctx, c, plan, None)?;
+            Start::Run(model, Some(resume))
+        }
+        _ => Start::Run(model, None),
+    })
+}
+
 fn init_vae(config: &CgpConfig, device: &Device) -> Result<TactileVae, TrainError> {
     match (&config.array_vae, &config.image_vae) {
         (Some(a), _) => Ok(TactileVae::Array(a.init(device))),
@@ -173,16 +199,11 @@ fn train_vae(
     plan: StagePlan,
     ckpt: Option<&Checkpoint>,
 ) -> Result<TactileVae, TrainError> {
-    let mut model = seeded_init(ctx, plan, |d| init_vae(config, d))?;
-    let mut resume = None;
-    match (ckpt, position(ckpt, plan)) {
-        (Some(c), Position::Done) => return Ok(c.load_module("vae", model)?),
-        (Some(c), Position::Resume) => {
-            model = c.load_module("vae", model)?;
-            resume = Some(resume_state(ctx, c, plan, None)?);
-        }
-        _ => {}
-    }
+    let model = seeded_init(ctx, plan, |d| init_vae(config, d))?;
+    let (model, resume) = match start(ctx, ckpt, plan, "vae", model)? {
+        Start::Done(vae) => return Ok(vae),
+        Start::Run(model, resume) => (model, resume),
+    };
     let mut loader = loader(ctx, run, only(data, TACTILE)?, &frame_sampler(run), plan)?;
     let device = ctx.device.clone();
     let mut loss_fn = |m: &TactileVae, batch: &Batch, _: u64| vae_loss(m, batch, &device);
@@ -241,16 +262,11 @@ fn train_mapping(
     plan: StagePlan,
     ckpt: Option<&Checkpoint>,
 ) -> Result<Mapping, TrainError> {
-    let mut model = seeded_init(ctx, plan, |d| config.mapping.init(d));
-    let mut resume = None;
-    match (ckpt, position(ckpt, plan)) {
-        (Some(c), Position::Done) => return Ok(c.load_module("mapping", model)?),
-        (Some(c), Position::Resume) => {
-            model = c.load_module("mapping", model)?;
-            resume = Some(resume_state(ctx, c, plan, None)?);
-        }
-        _ => {}
-    }
+    let model = seeded_init(ctx, plan, |d| config.mapping.init(d));
+    let (model, resume) = match start(ctx, ckpt, plan, "mapping", model)? {
+        Start::Done(mapping) => return Ok(mapping),
+        Start::Run(model, resume) => (model, resume),
+    };
     let mut loader = loader(ctx, run, pairs, &frame_sampler(run), plan)?;
     let device = ctx.device.clone();
     let mut loss_fn = |m: &Mapping, batch: &Batch, _: u64| mapping_loss(m, batch, &device);
