@@ -289,11 +289,15 @@ pub enum RawTactile<'a> {
     Digit(std::borrow::Cow<'a, [u8]>),
 }
 
-/// Average-pools `[n, H, W, 3]` bytes by `factor` (rounded to u8); `factor` 1 copies.
-pub fn downsample(images: &[u8], [h, w]: [usize; 2], factor: usize) -> (Vec<u8>, [usize; 2]) {
+/// Average-pools `[n, H, W, 3]` bytes by `factor` (rounded to u8); `factor` 1 borrows.
+pub fn downsample(
+    images: &[u8],
+    [h, w]: [usize; 2],
+    factor: usize,
+) -> (std::borrow::Cow<'_, [u8]>, [usize; 2]) {
     let f = factor.max(1);
     if f == 1 {
-        return (images.to_vec(), [h, w]);
+        return (std::borrow::Cow::Borrowed(images), [h, w]);
     }
     let (oh, ow) = (h / f, w / f);
     let n = images.len() / (h * w * 3).max(1);
@@ -315,7 +319,7 @@ pub fn downsample(images: &[u8], [h, w]: [usize; 2], factor: usize) -> (Vec<u8>,
             }
         }
     }
-    (out, [oh, ow])
+    (std::borrow::Cow::Owned(out), [oh, ow])
 }
 
 /// How the camera images of a [`RawObs`] become encoder input.
@@ -460,7 +464,7 @@ mod tests {
         let px = |r: usize, c: usize, k: usize| u32::from(img[(r * 4 + c) * 3 + k]);
         let expect = (px(0, 0, 1) + px(0, 1, 1) + px(1, 0, 1) + px(1, 1, 1) + 2) / 4;
         assert_eq!(u32::from(out[1]), expect);
-        assert_eq!(downsample(&img, [2, 4], 1).0, img);
+        assert_eq!(&*downsample(&img, [2, 4], 1).0, img.as_slice());
     }
 
     #[test]
