@@ -10,7 +10,6 @@
 //! thresholds below are the measured drops with a margin. The VAE falls more than 10×.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::OnceLock;
 
 use cgp_data::{ArrayData, Dataset};
@@ -21,24 +20,12 @@ use cgp_policy::profile::CPU_TOML;
 use cgp_policy::train::log;
 use cgp_policy::trained::TrainedPolicy;
 
-fn cgp(args: &[&str]) -> (bool, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_cgp"))
-        .args(args)
-        .output()
-        .expect("cgp runs");
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    );
-    (output.status.success(), text)
-}
+mod common;
+
+use common::cgp;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("cgp-train-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
+    common::scratch("train", name)
 }
 
 fn s(p: &Path) -> &str {
