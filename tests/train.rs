@@ -4,10 +4,11 @@
 //! loss stops with the step and keeps the last good checkpoint, and bad input is refused
 //! by name.
 //!
-//! The diffusion loss of this U-Net sits near 1.0 for its first few hundred steps and then
-//! falls (the PyTorch original does the same at these widths; see the README, "Training
-//! profiles"), so in the seconds a test can spend it falls about 2×, not 10×: the
-//! thresholds below are the measured drops with a margin. The VAE falls more than 10×.
+//! The diffusion loss of this U-Net sits near 1.0 for its first 200–400 steps and then
+//! falls (the PyTorch original does the same; see the README, "Training profiles"), so in
+//! the minutes a test can spend (800 steps at a constant rate) it falls severalfold, not
+//! 10×: the thresholds below are the measured drops with a margin. The VAE falls more
+//! than 10×. The three methods are three tests, so they train side by side.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -153,22 +154,47 @@ fn history() -> ObservationHistory {
     h
 }
 
-/// The least fall of the diffusion loss over its 400 steps (mean of the first 20 steps
-/// over the mean of the last 20), per method. Measured here: cgp 1.05× (its 59-wide
-/// Y = [x, h] leaves the plateau last), dp-vt and dp-vm about 1.5×.
+/// The least fall of the diffusion loss over its 800 steps (mean of the first 20 steps
+/// over the mean of the last 20), per method: the measured drop with a margin. Measured
+/// here: cgp 2.0× (its 59-wide Y = [x, h] leaves the plateau last), dp-vt 6.8×,
+/// dp-vm 5.8× (VAE 554×, mapping 4.2×).
 fn diffusion_drop(method: &str) -> f64 {
-    if method == "cgp" { 1.02 } else { 1.25 }
+    match method {
+        "cgp" => 1.5,
+        _ => 4.0,
+    }
 }
 
 #[test]
-fn every_method_learns_on_a_tiny_real_dataset_and_its_policy_plans() {
-    let dir = scratch("overfit");
-    // a wider U-Net leaves the initial plateau sooner (PyTorch's too)
+fn cgp_learns_on_a_tiny_real_dataset_and_its_policy_plans() {
+    learns_and_plans("cgp");
+}
+
+#[test]
+fn dp_vt_learns_on_a_tiny_real_dataset_and_its_policy_plans() {
+    learns_and_plans("dp-vt");
+}
+
+#[test]
+fn dp_vm_learns_on_a_tiny_real_dataset_and_its_policy_plans() {
+    learns_and_plans("dp-vm");
+}
+
+/// Overfits `method` on the two demos (U-Net 128/256, 800 diffusion steps at a constant
+/// 1e-3 after the warm-up), checks every stage's loss fell, then loads and plans.
+fn learns_and_plans(method: &str) {
+    let dir = scratch(&format!("overfit-{method}"));
+    // a wider U-Net leaves the initial plateau sooner (PyTorch's too), and a constant
+    // rate keeps falling where the cosine one would stall
     let profile = tiny_profile(&dir, |t| {
         t.replace("down_dims = [32, 64]", "down_dims = [128, 256]")
+            .replace("diffusion_steps = 400", "diffusion_steps = 800")
+            .replace("lr_schedule = \"cosine\"", "lr_schedule = \"constant\"")
     });
+    let text = std::fs::read_to_string(&profile).expect("profile");
+    assert!(text.contains("diffusion_steps = 800") && text.contains("\"constant\""));
     let device = cgp_policy::backend::default_device();
-    for method in ["cgp", "dp-vt", "dp-vm"] {
+    {
         let run = dir.join(method);
         let (ok, text) = train(method, &run, &profile, &[]);
         assert!(ok, "{method}: {text}");

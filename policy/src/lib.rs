@@ -3,7 +3,9 @@
 //!
 //! It depends on cgp-env (for spaces and observations), never on cgp-tasks.
 
+pub mod activation;
 pub mod backend;
+pub mod conv;
 pub mod diffusion;
 pub mod digit_attention;
 pub mod mapping;

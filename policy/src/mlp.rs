@@ -10,7 +10,9 @@ use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::Device;
 use burn::tensor::Tensor;
-use burn::tensor::activation::{mish, relu};
+use burn::tensor::activation::relu;
+
+use crate::activation::mish;
 
 /// The nonlinearity between layers. diffusion_policy uses Mish throughout its U-Net;
 /// ReLU is the classic ResNet choice.

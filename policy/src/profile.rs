@@ -7,7 +7,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::train::{EmaConfig, OptimizerSettings};
+use crate::train::{EmaConfig, LrDecay, OptimizerSettings};
 
 /// The built-in `paper` profile (diffusion_policy / paper sizes).
 pub const PAPER_TOML: &str = include_str!("../profiles/paper.toml");
@@ -151,8 +151,11 @@ pub struct TrainProfile {
     pub batch_size: usize,
     /// AdamW settings.
     pub optimizer: OptimizerSettings,
-    /// Linear warm-up steps of the cosine schedule.
+    /// Linear warm-up steps of the learning-rate schedule.
     pub warmup_steps: u64,
+    /// The rate after the warm-up: `cosine` (diffusion_policy's, the default) or `constant`.
+    #[serde(default)]
+    pub lr_schedule: LrDecay,
     /// EMA settings.
     pub ema: EmaConfig,
     /// Steps of the tactile-VAE stage (CGP).

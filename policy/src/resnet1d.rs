@@ -19,6 +19,7 @@ use burn::nn::conv::{Conv1d, Conv1dConfig};
 use burn::nn::{GroupNorm, GroupNormConfig, Linear, LinearConfig, PaddingConfig1d};
 use burn::tensor::{Device, Tensor};
 
+use crate::conv::conv1d;
 use crate::mlp::Activation;
 
 /// Bad model settings or inputs, naming the module and the bad value.
@@ -146,10 +147,10 @@ impl ResidualBlock1d {
     /// - `x`: `[batch, channels_in, length]` → `[batch, channels_out, ⌈length / stride⌉]`.
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         let act = self.activation;
-        let h = act.apply(self.norm1.forward(self.conv1.forward(x.clone())));
-        let h = self.norm2.forward(self.conv2.forward(h));
+        let h = act.apply(self.norm1.forward(conv1d(&self.conv1, x.clone())));
+        let h = self.norm2.forward(conv1d(&self.conv2, h));
         let skip = match &self.skip {
-            Some((conv, norm)) => norm.forward(conv.forward(x)),
+            Some((conv, norm)) => norm.forward(conv1d(conv, x)),
             None => x,
         };
         act.apply(h + skip)
@@ -271,7 +272,7 @@ impl ResNet1d {
     pub fn forward_channels_first(&self, x: Tensor<3>) -> Tensor<2> {
         let mut h = self
             .activation
-            .apply(self.stem_norm.forward(self.stem.forward(x)));
+            .apply(self.stem_norm.forward(conv1d(&self.stem, x)));
         for block in &self.blocks {
             h = block.forward(h);
         }

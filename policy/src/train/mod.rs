@@ -33,5 +33,5 @@ pub use run::{StageSummary, TrainOptions, TrainSummary, train};
 pub use sampler::{
     Column, ReplayArray, ReplayData, SampleIndex, SamplerError, create_indices, val_mask,
 };
-pub use schedule::{CosineWithWarmup, OptimizerSettings};
+pub use schedule::{LrDecay, OptimizerSettings, WarmupSchedule};
 pub use stage::{Event, TrainError};

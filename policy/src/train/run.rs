@@ -171,6 +171,7 @@ pub fn train(
         meta: &meta,
         optimizer: &t.optimizer,
         warmup_steps: t.warmup_steps,
+        lr_decay: t.lr_schedule,
         checkpoint_every: t.checkpoint_every,
         run_dir: options.out.clone(),
         progress,

@@ -4,7 +4,9 @@
 //! `torch.optim.AdamW(lr=1e-4, betas=[0.95, 0.999], eps=1e-8, weight_decay=1e-6)` and
 //! diffusers' `get_cosine_schedule_with_warmup(num_warmup_steps=500)`, stepped once per
 //! batch: a linear warm-up from 0 to the base rate over the first 500 steps, then half a
-//! cosine down to 0 at the last step.
+//! cosine down to 0 at the last step. Its `lr_scheduler` is a setting; besides `cosine` we
+//! offer diffusers' `constant` (`get_constant_schedule_with_warmup`: the same warm-up, then
+//! the base rate), the usual choice for overfitting checks.
 
 use burn::optim::{AdamWConfig, ModuleOptimizer};
 use serde::{Deserialize, Serialize};
@@ -55,35 +57,59 @@ impl OptimizerSettings {
     }
 }
 
-/// diffusers' `get_cosine_schedule_with_warmup` (`num_cycles = 0.5`), times a base rate.
+/// What the rate does after the warm-up (diffusion_policy's `lr_scheduler`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LrDecay {
+    /// diffusers' `get_cosine_schedule_with_warmup` (`num_cycles = 0.5`): half a cosine
+    /// down to 0 at the last step (diffusion_policy's default).
+    #[default]
+    Cosine,
+    /// diffusers' `get_constant_schedule_with_warmup`: the base rate to the end.
+    Constant,
+}
+
+/// A linear warm-up, then [`LrDecay`], times a base rate.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CosineWithWarmup {
+pub struct WarmupSchedule {
     /// The peak (base) learning rate.
     pub base_lr: f64,
     /// Linear warm-up steps (diffusion_policy: 500).
     pub warmup_steps: u64,
-    /// Total training steps; the rate reaches 0 here.
+    /// Total training steps; a cosine rate reaches 0 here.
     pub total_steps: u64,
+    /// After the warm-up.
+    pub decay: LrDecay,
 }
 
-impl CosineWithWarmup {
-    /// A schedule peaking at `base_lr`.
+impl WarmupSchedule {
+    /// A cosine schedule peaking at `base_lr`.
     #[must_use]
-    pub const fn new(base_lr: f64, warmup_steps: u64, total_steps: u64) -> Self {
+    pub const fn cosine(base_lr: f64, warmup_steps: u64, total_steps: u64) -> Self {
         Self {
             base_lr,
             warmup_steps,
             total_steps,
+            decay: LrDecay::Cosine,
         }
     }
 
+    /// The same schedule with another decay.
+    #[must_use]
+    pub const fn with_decay(self, decay: LrDecay) -> Self {
+        Self { decay, ..self }
+    }
+
     /// The multiplier of the base rate at optimizer step `step` (0-based), as diffusers'
-    /// `lr_lambda`: `step / warmup` during warm-up, then
+    /// `lr_lambda`: `step / warmup` during warm-up, then 1 (constant) or
     /// `max(0, ½(1 + cos(π · progress)))` with `progress = (step − warmup) / (total − warmup)`.
     #[must_use]
     pub fn factor(&self, step: u64) -> f64 {
         if step < self.warmup_steps {
             return step as f64 / self.warmup_steps.max(1) as f64;
+        }
+        if self.decay == LrDecay::Constant {
+            return 1.0;
         }
         // Clamped at 1: diffusers' cosine would rise again past the end; ours stays at 0.
         let progress = ((step - self.warmup_steps) as f64
@@ -106,7 +132,7 @@ mod tests {
 
     #[test]
     fn cosine_with_warmup_matches_diffusers_at_0_250_500_and_the_end() {
-        let s = CosineWithWarmup::new(1e-4, 500, 10_500);
+        let s = WarmupSchedule::cosine(1e-4, 500, 10_500);
         assert_eq!(s.lr(0), 0.0);
         assert!((s.lr(250) - 0.5e-4).abs() < 1e-18);
         assert!((s.lr(500) - 1e-4).abs() < 1e-18);
@@ -117,6 +143,17 @@ mod tests {
         // diffusers, step 1000 of warmup 500 / total 10500: 0.5(1+cos(pi*0.05))
         let want = 1e-4 * 0.5 * (1.0 + (std::f64::consts::PI * 0.05).cos());
         assert!((s.lr(1_000) - want).abs() < 1e-18);
+    }
+
+    #[test]
+    fn constant_warms_up_then_holds_the_base_rate() {
+        let s = WarmupSchedule::cosine(1e-3, 10, 100).with_decay(LrDecay::Constant);
+        assert_eq!(s.lr(0), 0.0);
+        assert!((s.lr(5) - 0.5e-3).abs() < 1e-18);
+        assert_eq!([s.lr(10), s.lr(99), s.lr(1_000)], [1e-3; 3]);
+        let parsed: LrDecay = serde_json::from_str("\"constant\"").expect("parses");
+        assert_eq!(parsed, LrDecay::Constant);
+        assert!(serde_json::from_str::<LrDecay>("\"linear\"").is_err());
     }
 
     #[test]

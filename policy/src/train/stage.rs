@@ -21,7 +21,7 @@ use super::loader::{Batch, BatchLoader, LoaderState};
 use super::log::LossLog;
 use super::manager::CheckpointManager;
 use super::rng::derive_seed;
-use super::schedule::{CosineWithWarmup, OptimizerSettings};
+use super::schedule::{LrDecay, OptimizerSettings, WarmupSchedule};
 
 /// What can stop training, named.
 #[derive(Debug, thiserror::Error)]
@@ -152,6 +152,8 @@ pub struct StageContext<'a> {
     pub optimizer: &'a OptimizerSettings,
     /// Warm-up steps.
     pub warmup_steps: u64,
+    /// The rate after the warm-up.
+    pub lr_decay: LrDecay,
     /// Checkpoint period.
     pub checkpoint_every: u64,
     /// The run folder (loss logs go here).
@@ -215,7 +217,8 @@ pub fn run_stage<M: Module>(
             )
         }
     };
-    let schedule = CosineWithWarmup::new(ctx.optimizer.lr, ctx.warmup_steps, plan.steps);
+    let schedule = WarmupSchedule::cosine(ctx.optimizer.lr, ctx.warmup_steps, plan.steps)
+        .with_decay(ctx.lr_decay);
     (ctx.progress)(Event::Stage {
         name: plan.name,
         done,

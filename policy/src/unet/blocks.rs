@@ -5,8 +5,9 @@ use burn::config::Config;
 use burn::module::Module;
 use burn::nn::conv::{Conv1d, Conv1dConfig, ConvTranspose1d, ConvTranspose1dConfig};
 use burn::nn::{GroupNorm, GroupNormConfig, Linear, LinearConfig, PaddingConfig1d};
-use burn::tensor::activation::mish;
 use burn::tensor::{Device, Tensor};
+
+use crate::activation::mish;
 
 /// Sinusoidal embedding of the diffusion step (Vaswani et al.), `dim` even.
 ///
@@ -63,7 +64,7 @@ impl Conv1dBlock {
     /// # Shapes
     /// - `x`: `[batch, channels_in, length]` → `[batch, channels_out, length]`.
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
-        mish(self.norm.forward(self.conv.forward(x)))
+        mish(self.norm.forward(crate::conv::conv1d(&self.conv, x)))
     }
 }
 
@@ -127,7 +128,7 @@ impl ConditionalResidualBlock {
         let bias = film.narrow(1, c, c).reshape([batch, c, 1]);
         let h = self.block2.forward(h * scale + bias);
         let skip = match &self.residual {
-            Some(conv) => conv.forward(x),
+            Some(conv) => crate::conv::conv1d(conv, x),
             None => x,
         };
         h + skip

@@ -9,11 +9,11 @@ pub use blocks::{
     sinusoidal_embedding,
 };
 
+use crate::activation::mish;
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::conv::{Conv1d, Conv1dConfig, ConvTranspose1d};
 use burn::nn::{Linear, LinearConfig};
-use burn::tensor::activation::mish;
 use burn::tensor::{Device, Tensor};
 
 /// Sizes of the U-Net.
@@ -139,7 +139,7 @@ impl ConditionalUnet1d {
                 .forward(level.res1.forward(x, cond.clone()), cond.clone());
             skips.push(x.clone());
             if let Some(down) = &level.down {
-                x = down.forward(x);
+                x = crate::conv::conv1d(down, x);
             }
         }
         for block in &self.mid {
@@ -153,12 +153,10 @@ impl ConditionalUnet1d {
                 .res2
                 .forward(level.res1.forward(x, cond.clone()), cond.clone());
             if let Some(up) = &level.up {
-                x = up.forward(x);
+                x = crate::conv::conv_transpose1d(up, x);
             }
         }
-        self.final_conv
-            .forward(self.final_block.forward(x))
-            .swap_dims(1, 2)
+        crate::conv::conv1d(&self.final_conv, self.final_block.forward(x)).swap_dims(1, 2)
     }
 }
 

@@ -21,6 +21,7 @@ use burn::tensor::{Device, Tensor};
 
 use super::VaeOutput;
 use super::loss::{VaeLoss, reparameterize, vae_loss};
+use crate::conv::{conv_transpose1d, conv1d};
 use crate::mlp::Activation;
 use crate::resnet1d::{
     ModelError, ResNet1d, ResNet1dConfig, ResidualBlock1d, ResidualBlock1dConfig, check_groups,
@@ -205,10 +206,10 @@ impl ArrayVae {
         for stage in &self.stages {
             let up = self
                 .activation
-                .apply(stage.norm.forward(stage.up.forward(x)));
+                .apply(stage.norm.forward(conv_transpose1d(&stage.up, x)));
             x = stage.refine.forward(up);
         }
-        let x = self.out_conv.forward(x);
+        let x = conv1d(&self.out_conv, x);
         let offset = (x.dims()[2] - self.num_taxels) / 2;
         x.narrow(2, offset, self.num_taxels).swap_dims(1, 2)
     }

@@ -1,0 +1,199 @@
+//! 1D convolutions (the U-Net's, the tactile ResNet1D's, the array VAE decoder's) as one
+//! large matrix product each.
+//!
+//! burn-flex runs a convolution as an im2col and a GEMM *per batch item* (`[C_out, C_in·K]
+//! × [C_in·K, L]`, with L = 16, 8 or 4 in the U-Net), and its backward as a further
+//! convolution and a transposed convolution. Those narrow GEMMs dominated the U-Net's
+//! training step (half of it in gemm's narrowest micro-kernel, see `policy/BENCH.md`). Here
+//! the K windows of the whole batch are one strided view (`unfold`), laid out once as
+//! `[B·L_out, C_in·K]`, and the weight `[C_out, C_in·K]` multiplies it in one GEMM; autodiff
+//! runs the backward as two GEMMs of the same size. The modules keep burn's [`Conv1d`] and [`ConvTranspose1d`] parameters (same
+//! names and shapes), so checkpoints do not change; only the arithmetic does.
+//!
+//! Supported: dilation 1, groups 1, explicit or no padding (all this crate uses).
+//! Everything else falls back to burn's own forward.
+
+use burn::nn::PaddingConfig1d;
+use burn::nn::conv::{Conv1d, ConvTranspose1d};
+use burn::tensor::Tensor;
+use burn::tensor::ops::PadMode;
+
+/// `conv.forward(x)`, computed as one GEMM.
+///
+/// # Shapes
+/// - `x`: `[batch, channels_in, length]` → `[batch, channels_out, length_out]`.
+pub fn conv1d(conv: &Conv1d, x: Tensor<3>) -> Tensor<3> {
+    let padding = match &conv.padding {
+        PaddingConfig1d::Valid => Some((0, 0)),
+        PaddingConfig1d::Explicit(left, right) => Some((*left, *right)),
+        _ => None,
+    };
+    let (Some((left, right)), 1, 1) = (padding, conv.dilation, conv.groups) else {
+        return conv.forward(x);
+    };
+    let bias = conv.bias.as_ref().map(|b| b.val());
+    gemm_conv(x, conv.weight.val(), bias, conv.stride, left, right)
+}
+
+/// `conv.forward(x)`, computed as a stride-1 GEMM convolution of the zero-interleaved input
+/// with the flipped kernel.
+///
+/// # Shapes
+/// - `x`: `[batch, channels_in, length]` → `[batch, channels_out, length_out]`, with
+///   `length_out = (length − 1)·stride − 2·padding + kernel + padding_out`.
+pub fn conv_transpose1d(conv: &ConvTranspose1d, x: Tensor<3>) -> Tensor<3> {
+    let kernel = conv.kernel_size;
+    let (stride, padding, padding_out) = (conv.stride, conv.padding, conv.padding_out);
+    if conv.dilation != 1 || conv.groups != 1 || padding + 1 > kernel {
+        return conv.forward(x);
+    }
+    let [batch, channels, length] = x.dims();
+    let spread = if stride > 1 {
+        // [B, C, L] → [B, C, L, stride] with zeros after each sample → [B, C, L·stride].
+        let mut parts = vec![x.clone().unsqueeze_dim::<4>(3)];
+        parts.extend(
+            (1..stride).map(|_| Tensor::<4>::zeros([batch, channels, length, 1], &x.device())),
+        );
+        Tensor::cat(parts, 3)
+            .reshape([batch, channels, length * stride])
+            .narrow(2, 0, (length - 1) * stride + 1)
+    } else {
+        x
+    };
+    // weight [C_in, C_out, K] → [C_out, C_in, K], flipped along K.
+    let weight = conv.weight.val().swap_dims(0, 1).flip([2]);
+    let bias = conv.bias.as_ref().map(|b| b.val());
+    let edge = kernel - 1 - padding;
+    gemm_conv(spread, weight, bias, 1, edge, edge + padding_out)
+}
+
+/// Cross-correlation of `x` `[B, C_in, L]` with `weight` `[C_out, C_in, K]` at `stride`,
+/// zero-padded by `left`/`right`, as `[B·L_out, C_in·K] × [C_in·K, C_out]`.
+fn gemm_conv(
+    x: Tensor<3>,
+    weight: Tensor<3>,
+    bias: Option<Tensor<1>>,
+    stride: usize,
+    left: usize,
+    right: usize,
+) -> Tensor<3> {
+    let [batch, channels_in, length] = x.dims();
+    let [channels_out, _, kernel] = weight.dims();
+    let padded = length + left + right;
+    let length_out = (padded - kernel) / stride + 1;
+    // Channels-last, padded along the length: [B, L + left + right, C_in].
+    let mut x = x.swap_dims(1, 2);
+    if left + right > 0 {
+        x = x.pad([(left, right), (0, 0)], PadMode::Constant(0.0));
+    }
+    // Windows as a strided view [B, L_out, C_in, K] (the weight's own (c, k) order).
+    let cols = x
+        .unfold::<4, _>(1, kernel, stride)
+        .reshape([batch * length_out, channels_in * kernel]);
+    let weight = weight.reshape([channels_out, channels_in * kernel]);
+    // W [C_out, C_in·K] × colsᵀ [C_in·K, B·L_out]: C_out (≥ 64 in the U-Net) is the GEMM's
+    // row count, which suits its 64-row AVX-512 tiles even at batch 1 (B·L_out = 16).
+    let mut out = weight.matmul(cols.transpose());
+    if let Some(bias) = bias {
+        out = out + bias.unsqueeze_dim(1);
+    }
+    out.reshape([channels_out, batch, length_out])
+        .swap_dims(0, 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::module::Module;
+    use burn::nn::conv::{Conv1dConfig, ConvTranspose1dConfig};
+    use burn::tensor::{Device, Distribution, Tolerance};
+
+    use super::*;
+
+    fn device() -> Device {
+        Default::default()
+    }
+
+    fn random(shape: [usize; 3], device: &Device) -> Tensor<3> {
+        Tensor::random(shape, Distribution::Normal(0.0, 1.0), device)
+    }
+
+    fn close(a: Tensor<3>, b: Tensor<3>) {
+        a.into_data()
+            .assert_approx_eq::<f32>(&b.into_data(), Tolerance::absolute(1e-4));
+    }
+
+    #[test]
+    fn conv1d_matches_burn_for_every_shape_used() {
+        let device = device();
+        // (in, out, kernel, stride, pad, length): the U-Net's block convs, 1×1 residual and
+        // downsample; the ResNet1D's stem, strided block and 1×1 strided shortcut on an odd
+        // length (748 taxels halve to 374, 187, 94).
+        for (cin, cout, k, s, p, l) in [
+            (7, 16, 5, 1, 2, 16),
+            (16, 8, 1, 1, 0, 16),
+            (8, 8, 3, 2, 1, 16),
+            (3, 16, 7, 1, 3, 187),
+            (16, 32, 3, 2, 1, 187),
+            (16, 32, 1, 2, 0, 187),
+        ] {
+            let conv = Conv1dConfig::new(cin, cout, k)
+                .with_stride(s)
+                .with_padding(PaddingConfig1d::Explicit(p, p))
+                .init(&device);
+            let x = random([3, cin, l], &device);
+            close(conv1d(&conv, x.clone()), conv.forward(x));
+        }
+    }
+
+    #[test]
+    fn conv_transpose1d_matches_burn_for_the_upsample() {
+        let device = device();
+        for (k, s, p) in [(4, 2, 1), (3, 1, 1)] {
+            let conv = ConvTranspose1dConfig::new([6, 5], k)
+                .with_stride(s)
+                .with_padding(p)
+                .init(&device);
+            let x = random([2, 6, 8], &device);
+            let ours = conv_transpose1d(&conv, x.clone());
+            let theirs = conv.forward(x);
+            assert_eq!(ours.dims(), theirs.dims());
+            close(ours, theirs);
+        }
+    }
+
+    #[test]
+    fn gradients_match_burn() {
+        let device = device().autodiff();
+        let conv = Conv1dConfig::new(4, 6, 5)
+            .with_padding(PaddingConfig1d::Explicit(2, 2))
+            .init(&device);
+        let up = ConvTranspose1dConfig::new([6, 3], 4)
+            .with_stride(2)
+            .with_padding(1)
+            .init(&device);
+        let x = random([2, 4, 8], &device).require_grad();
+        let grads = |ours: bool| {
+            let h = if ours {
+                conv1d(&conv, x.clone())
+            } else {
+                conv.forward(x.clone())
+            };
+            let y = if ours {
+                conv_transpose1d(&up, h)
+            } else {
+                up.forward(h)
+            };
+            let g = (y.clone() * y).sum().backward();
+            let gx = x.grad(&g).expect("x grad");
+            let gw = conv.weight.grad(&g).expect("conv weight grad");
+            let gu = up.weight.grad(&g).expect("up weight grad");
+            (gx, gw, gu)
+        };
+        let (ox, ow, ou) = grads(true);
+        let (bx, bw, bu) = grads(false);
+        close(ox, bx);
+        close(ow, bw);
+        close(ou, bu);
+        assert_eq!(conv.num_params(), 4 * 6 * 5 + 6);
+    }
+}
