@@ -194,63 +194,61 @@ fn learns_and_plans(method: &str) {
     let text = std::fs::read_to_string(&profile).expect("profile");
     assert!(text.contains("diffusion_steps = 800") && text.contains("\"constant\""));
     let device = cgp_policy::backend::default_device();
-    {
-        let run = dir.join(method);
-        let (ok, text) = train(method, &run, &profile, &[]);
-        assert!(ok, "{method}: {text}");
-        assert!(text.contains("checkpoint:"), "{text}");
-        let ratio = drop_ratio(&run, "diffusion", 20);
-        assert!(
-            ratio >= diffusion_drop(method),
-            "{method}: diffusion loss fell only {ratio:.2}x"
-        );
-        if method == "cgp" {
-            for (stage, want) in [("vae", 10.0), ("mapping", 2.0)] {
-                let r = drop_ratio(&run, stage, 10);
-                assert!(
-                    r >= want,
-                    "cgp {stage} loss fell only {r:.1}x, expected {want}x"
-                );
-            }
+    let run = dir.join(method);
+    let (ok, text) = train(method, &run, &profile, &[]);
+    assert!(ok, "{method}: {text}");
+    assert!(text.contains("checkpoint:"), "{text}");
+    let ratio = drop_ratio(&run, "diffusion", 20);
+    assert!(
+        ratio >= diffusion_drop(method),
+        "{method}: diffusion loss fell only {ratio:.2}x"
+    );
+    if method == "cgp" {
+        for (stage, want) in [("vae", 10.0), ("mapping", 2.0)] {
+            let r = drop_ratio(&run, stage, 10);
+            assert!(
+                r >= want,
+                "cgp {stage} loss fell only {r:.1}x, expected {want}x"
+            );
         }
-        let m = Method::from_name(method).expect("method");
-        let mut policy = TrainedPolicy::load(&run, Some((m, "tiny")), &device).expect("loads");
-        let plan = policy.act(&history()).expect("plans");
-        assert_eq!(plan.targets.len(), 8, "T_a targets");
-        assert!(
-            plan.targets
-                .iter()
-                .all(|a| a.len() == 29 && a.iter().all(|v| v.is_finite()))
-        );
-        assert!(plan.timing.total_secs > 0.0);
-        if method == "cgp" {
-            assert_eq!(plan.predicted_states.len(), 16);
-            assert_eq!(plan.predicted_latents[0].len(), 32);
-            assert_eq!(plan.predicted_tactile[0].len(), 748 * 3);
-        } else {
-            assert!(plan.predicted_states.is_empty());
-        }
-        // loaded again from disk and reset: the same plan, bit for bit
-        let mut again = TrainedPolicy::load(&run, None, &device).expect("loads");
-        assert_eq!(again.act(&history()).expect("plans").targets, plan.targets);
-        policy.reset();
-        assert_eq!(policy.act(&history()).expect("plans").targets, plan.targets);
-        let err = TrainedPolicy::load(&run, Some((Method::DpVm, "tiny")), &device)
-            .err()
-            .filter(|_| method != "dp-vm")
-            .map(|e| e.to_string());
-        if let Some(err) = err {
-            assert!(err.contains("meta.json") && err.contains("dp-vm"), "{err}");
-        }
-        let err = TrainedPolicy::load(&run, Some((m, "paper")), &device)
-            .err()
-            .expect("other profile")
-            .to_string();
-        assert!(
-            err.contains("meta.json") && err.contains("profile"),
-            "{err}"
-        );
     }
+    let m = Method::from_name(method).expect("method");
+    let mut policy = TrainedPolicy::load(&run, Some((m, "tiny")), &device).expect("loads");
+    let plan = policy.act(&history()).expect("plans");
+    assert_eq!(plan.targets.len(), 8, "T_a targets");
+    assert!(
+        plan.targets
+            .iter()
+            .all(|a| a.len() == 29 && a.iter().all(|v| v.is_finite()))
+    );
+    assert!(plan.timing.total_secs > 0.0);
+    if method == "cgp" {
+        assert_eq!(plan.predicted_states.len(), 16);
+        assert_eq!(plan.predicted_latents[0].len(), 32);
+        assert_eq!(plan.predicted_tactile[0].len(), 748 * 3);
+    } else {
+        assert!(plan.predicted_states.is_empty());
+    }
+    // loaded again from disk and reset: the same plan, bit for bit
+    let mut again = TrainedPolicy::load(&run, None, &device).expect("loads");
+    assert_eq!(again.act(&history()).expect("plans").targets, plan.targets);
+    policy.reset();
+    assert_eq!(policy.act(&history()).expect("plans").targets, plan.targets);
+    let err = TrainedPolicy::load(&run, Some((Method::DpVm, "tiny")), &device)
+        .err()
+        .filter(|_| method != "dp-vm")
+        .map(|e| e.to_string());
+    if let Some(err) = err {
+        assert!(err.contains("meta.json") && err.contains("dp-vm"), "{err}");
+    }
+    let err = TrainedPolicy::load(&run, Some((m, "paper")), &device)
+        .err()
+        .expect("other profile")
+        .to_string();
+    assert!(
+        err.contains("meta.json") && err.contains("profile"),
+        "{err}"
+    );
 }
 
 fn copy_dir(from: &Path, to: &Path) {
