@@ -1,14 +1,16 @@
 //! End-to-end tests of `cgp train` on a tiny real dataset (two scripted box-flip demos,
-//! 24 × 32 cameras): every method learns on it (the loss of every stage falls by a measured
-//! margin), the trained policies load and plan, `--resume` continues bit-exactly, a NaN
-//! loss stops with the step and keeps the last good checkpoint, and bad input is refused
-//! by name.
+//! 24 × 32 cameras): every method learns on it (each stage's training loss falls at least
+//! 10×), the trained policies load and plan, `--resume` continues bit-exactly, a NaN loss
+//! stops with the step and keeps the last good checkpoint, and bad input is refused by
+//! name.
 //!
-//! The diffusion loss of this U-Net sits near 1.0 for its first 200–400 steps and then
-//! falls (the PyTorch original does the same; see the README, "Training profiles"), so in
-//! the minutes a test can spend (800 steps at a constant rate) it falls severalfold, not
-//! 10×: the thresholds below are the measured drops with a margin. The VAE falls more
-//! than 10×. The three methods are three tests, so they train side by side.
+//! The overfit runs warm the rate up over 200 steps and then hold it (the diffusion loss
+//! of this U-Net sits near 1.0 for its first 200–300 steps, in the PyTorch original too;
+//! see the README, "What to expect from the loss"), and give CGP's VAE 8 latents instead
+//! of 32: the U-Net learns the 59-wide Y = [x, h] of M = 32 far more slowly than either
+//! half alone (measured with the PyTorch copy on these demos: 2.5× in 800 steps and 3.9×
+//! in 2,200, against 22× in 800 for the 27 state dims alone), and the test is of the
+//! pipeline, not of the paper's sizes. The three methods are three tests, so they train side by side.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -154,14 +156,16 @@ fn history() -> ObservationHistory {
     h
 }
 
-/// The least fall of the diffusion loss over its 800 steps (mean of the first 20 steps
-/// over the mean of the last 20), per method: the measured drop with a margin. Measured
-/// here: cgp 2.0× (its 59-wide Y = [x, h] leaves the plateau last), dp-vt 6.8×,
-/// dp-vm 5.8× (VAE 554×, mapping 4.2×).
-fn diffusion_drop(method: &str) -> f64 {
+/// The least fall of every stage's training loss (mean of its first 20 steps over the
+/// mean of its last 20, 10 for the frame-wise stages): the 10×.
+const LEAST_DROP: f64 = 10.0;
+
+/// Diffusion steps of the overfit run: CGP's Y is twice as wide as an action window and
+/// takes longer.
+fn overfit_steps(method: &str) -> usize {
     match method {
-        "cgp" => 1.5,
-        _ => 4.0,
+        "cgp" => 1200,
+        _ => 800,
     }
 }
 
@@ -180,19 +184,31 @@ fn dp_vm_learns_on_a_tiny_real_dataset_and_its_policy_plans() {
     learns_and_plans("dp-vm");
 }
 
-/// Overfits `method` on the two demos (U-Net 128/256, 800 diffusion steps at a constant
-/// 1e-3 after the warm-up), checks every stage's loss fell, then loads and plans.
+/// Overfits `method` on the two demos (U-Net 128/256, lr 1e-3 held after 200 warm-up
+/// steps, M = 8), checks every stage's loss fell at least 10×, then loads and plans.
 fn learns_and_plans(method: &str) {
     let dir = scratch(&format!("overfit-{method}"));
-    // a wider U-Net leaves the initial plateau sooner (PyTorch's too), and a constant
-    // rate keeps falling where the cosine one would stall
+    let steps = format!("diffusion_steps = {}", overfit_steps(method));
+    // a wider U-Net leaves the initial plateau sooner (PyTorch's too), a longer warm-up
+    // shortens the plateau, and a constant rate keeps falling where the cosine one stalls
     let profile = tiny_profile(&dir, |t| {
         t.replace("down_dims = [32, 64]", "down_dims = [128, 256]")
-            .replace("diffusion_steps = 400", "diffusion_steps = 800")
+            .replace("diffusion_steps = 400", &steps)
             .replace("lr_schedule = \"cosine\"", "lr_schedule = \"constant\"")
+            .replace("warmup_steps = 10", "warmup_steps = 200")
+            .replace("vae_steps = 150", "vae_steps = 300")
+            .replace("mapping_steps = 150", "mapping_steps = 1000")
+            .replace("latent_dim = 32", "latent_dim = 8")
     });
     let text = std::fs::read_to_string(&profile).expect("profile");
-    assert!(text.contains("diffusion_steps = 800") && text.contains("\"constant\""));
+    for edit in [
+        steps.as_str(),
+        "\"constant\"",
+        "warmup_steps = 200",
+        "latent_dim = 8",
+    ] {
+        assert!(text.contains(edit), "the overfit profile lacks {edit:?}");
+    }
     let device = cgp_policy::backend::default_device();
     let run = dir.join(method);
     let (ok, text) = train(method, &run, &profile, &[]);
@@ -200,15 +216,15 @@ fn learns_and_plans(method: &str) {
     assert!(text.contains("checkpoint:"), "{text}");
     let ratio = drop_ratio(&run, "diffusion", 20);
     assert!(
-        ratio >= diffusion_drop(method),
-        "{method}: diffusion loss fell only {ratio:.2}x"
+        ratio >= LEAST_DROP,
+        "{method}: diffusion loss fell only {ratio:.2}x, expected {LEAST_DROP}x"
     );
     if method == "cgp" {
-        for (stage, want) in [("vae", 10.0), ("mapping", 2.0)] {
+        for stage in ["vae", "mapping"] {
             let r = drop_ratio(&run, stage, 10);
             assert!(
-                r >= want,
-                "cgp {stage} loss fell only {r:.1}x, expected {want}x"
+                r >= LEAST_DROP,
+                "cgp {stage} loss fell only {r:.1}x, expected {LEAST_DROP}x"
             );
         }
     }
@@ -224,7 +240,7 @@ fn learns_and_plans(method: &str) {
     assert!(plan.timing.total_secs > 0.0);
     if method == "cgp" {
         assert_eq!(plan.predicted_states.len(), 16);
-        assert_eq!(plan.predicted_latents[0].len(), 32);
+        assert_eq!(plan.predicted_latents[0].len(), 8);
         assert_eq!(plan.predicted_tactile[0].len(), 748 * 3);
     } else {
         assert!(plan.predicted_states.is_empty());
