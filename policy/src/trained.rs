@@ -411,11 +411,13 @@ impl TrainedPolicy {
         prepare::unapply(latent_norm, &mut latents).map_err(|e| other(e.to_string()))?;
         let mut states = states_n.clone();
         prepare::unapply(&self.norms.state, &mut states).map_err(|e| other(e.to_string()))?;
+        let executed = self.executed();
         let (out, decoded) = cgp.map_horizon(
             tensor3(states_n, [b, t, sd], &self.device),
             tensor3(latents.clone(), [b, t, m], &self.device),
+            executed.clone(),
         );
-        let d = out.dims()[2];
+        let [_, r, d] = out.dims();
         let mut out = host(out)?;
         unapply_min_max(map_norm, &mut out)?;
         let mut tactile = match decoded {
@@ -433,10 +435,11 @@ impl TrainedPolicy {
                 buf[(i * t + k) * width..(i * t + k + 1) * width].to_vec()
             };
             let mut targets = Vec::new();
-            for k in self.executed() {
+            for (j, k) in executed.clone().take(r).enumerate() {
                 let x = normalized_quat(row(&states, k, sd));
-                let a = target_of(&x, &row(&out, k, d), spec.n_hand, mode)
-                    .map_err(|e| other(e.to_string()))?;
+                let mapped = &out[(i * r + j) * d..(i * r + j + 1) * d];
+                let a =
+                    target_of(&x, mapped, spec.n_hand, mode).map_err(|e| other(e.to_string()))?;
                 targets.push(a.iter().map(|&v| f64::from(v)).collect());
             }
             plans.push(Plan {

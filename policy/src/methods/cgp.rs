@@ -9,6 +9,8 @@
 //! tactile, so it sees at training what it sees at inference), then the denoiser (ε-MSE on
 //! Y built with the frozen encoder's means).
 
+use std::ops::Range;
+
 use burn::config::Config;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
@@ -155,32 +157,45 @@ impl Cgp {
         )
     }
 
-    /// The mapping over a whole horizon: â_{t+k} = M_φ(x̂_{t+k}, û_{t+k}). For an array
-    /// VAE, the latents are decoded by G and re-encoded by the mapping; for Digit360 the
-    /// latents go to the mapping directly. Inputs are in the spaces the mapping was
-    /// trained in (normalised state; latents in the VAE's latent space).
+    /// The mapping over the rows `rows` of a horizon: â_{t+k} = M_φ(x̂_{t+k}, û_{t+k})
+    /// for k in `rows` (the executed T_a rows; `0..T` for all). For an array VAE, every
+    /// row's latents are decoded by G (the plan shows the whole predicted horizon) and
+    /// the rows mapped are re-encoded by the mapping; for Digit360 the latents go to the
+    /// mapping directly. Inputs are in the spaces the mapping was trained in (normalised
+    /// state; latents in the VAE's latent space). `rows` is clamped to the horizon.
     ///
     /// # Shapes
-    /// - `states`: `[batch, T, 7 + n_h]`, `latents`: `[batch, T, M]`
-    ///   → (`[batch, T, mapping output]`, decoded tactile `[batch · T, 748, 3]` for arrays).
+    /// - `states`: `[batch, T, 7 + n_h]`, `latents`: `[batch, T, M]` → (`[batch,
+    ///   rows.len(), mapping output]`, decoded tactile `[batch · T, 748, 3]` for arrays).
     pub fn map_horizon(
         &self,
         states: Tensor<3>,
         latents: Tensor<3>,
+        rows: Range<usize>,
     ) -> (Tensor<3>, Option<Tensor<3>>) {
         let [b, t, s] = states.dims();
         let m = latents.dims()[2];
-        let states = states.reshape([b * t, s]);
-        let latents = latents.reshape([b * t, m]);
+        let rows = rows.start.min(t)..rows.end.clamp(rows.start.min(t), t);
+        let r = rows.len();
+        let picked = states.slice([0..b, rows.clone(), 0..s]).reshape([b * r, s]);
         let (out, decoded) = match &self.vae {
             TactileVae::Array(vae) => {
-                let tactile = vae.decode(latents);
-                (self.mapping.forward(states, tactile.clone()), Some(tactile))
+                let tactile = vae.decode(latents.reshape([b * t, m]));
+                let [_, n, c] = tactile.dims();
+                let mapped = tactile
+                    .clone()
+                    .reshape([b, t, n, c])
+                    .slice([0..b, rows, 0..n, 0..c])
+                    .reshape([b * r, n, c]);
+                (self.mapping.forward(picked, mapped), Some(tactile))
             }
-            TactileVae::Image(_) => (self.mapping.forward_latent(states, latents), None),
+            TactileVae::Image(_) => {
+                let picked_latents = latents.slice([0..b, rows, 0..m]).reshape([b * r, m]);
+                (self.mapping.forward_latent(picked, picked_latents), None)
+            }
         };
         let d = out.dims()[1];
-        (out.reshape([b, t, d]), decoded)
+        (out.reshape([b, r, d]), decoded)
     }
 
     /// Hand joints.
