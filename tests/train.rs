@@ -10,7 +10,8 @@
 //! of 32: the U-Net learns the 59-wide Y = [x, h] of M = 32 far more slowly than either
 //! half alone (measured with the PyTorch copy on these demos: 2.5× in 800 steps and 3.9×
 //! in 2,200, against 22× in 800 for the 27 state dims alone), and the test is of the
-//! pipeline, not of the paper's sizes. The three methods are three tests, so they train side by side.
+//! pipeline, not of the paper's sizes. The three methods are three tests, so they train
+//! side by side.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;

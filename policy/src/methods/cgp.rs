@@ -175,7 +175,8 @@ impl Cgp {
     ) -> (Tensor<3>, Option<Tensor<3>>) {
         let [b, t, s] = states.dims();
         let m = latents.dims()[2];
-        let rows = rows.start.min(t)..rows.end.clamp(rows.start.min(t), t);
+        let end = rows.end.min(t);
+        let rows = rows.start.min(end)..end;
         let r = rows.len();
         let picked = states.slice([0..b, rows.clone(), 0..s]).reshape([b * r, s]);
         let (out, decoded) = match &self.vae {
