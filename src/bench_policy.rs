@@ -17,10 +17,10 @@ use burn::optim::GradientsParams;
 use cgp_policy::backend::device_by_name;
 use cgp_policy::methods::Method;
 use cgp_policy::methods::build::{DataSpec, RunConfig, TactileSpec};
+use cgp_policy::policy::{PlanOptions, PlanSeed};
+use cgp_policy::preprocess::{ImagePipeline, RawObs, RawTactile};
 use cgp_policy::profile::Profile;
-use cgp_policy::train::SplitMix64;
-use cgp_policy::train::prepare::{RawObs, RawTactile};
-use cgp_policy::train::run::{image_pipeline, scheduler};
+use cgp_policy::rng::SplitMix64;
 use cgp_policy::trained::TrainedPolicy;
 use clap::Args;
 use serde::{Deserialize, Serialize};
@@ -74,7 +74,10 @@ fn dg5f(profile: &Profile) -> DataSpec {
         action_dim: 29,
         n_hand: 20,
         tactile: Some(TactileSpec::Array { taxels: 748 }),
-        cameras: vec!["agentview_image".into(), "wristview_image".into()],
+        cameras: vec![
+            cgp_data::AGENTVIEW_IMAGE.into(),
+            cgp_data::WRISTVIEW_IMAGE.into(),
+        ],
         image_size: profile.vision.image_size,
     }
 }
@@ -133,10 +136,17 @@ fn latency(
     raw: &RawObs<'_>,
     repeats: usize,
 ) -> anyhow::Result<(f64, f64)> {
-    policy.plan_batch(raw)?; // warm-up
+    let seeds: Vec<PlanSeed> = (0..raw.batch as u64)
+        .map(|episode_seed| PlanSeed {
+            episode_seed,
+            replan: 0,
+        })
+        .collect();
+    let options = PlanOptions::default();
+    policy.plan_raw(raw, &seeds, options)?; // warm-up
     let (mut total, mut denoise) = (Vec::new(), Vec::new());
     for _ in 0..repeats.max(1) {
-        let plans = policy.plan_batch(raw)?;
+        let plans = policy.plan_raw(raw, &seeds, options)?;
         let timing = plans.first().context("empty plan batch")?.timing;
         total.push(timing.total_secs * 1e3);
         denoise.push(timing.denoise_secs * 1e3);
@@ -157,8 +167,8 @@ fn train_step_ms(
     let config = run.model.denoiser();
     let mut model = config.init(&device)?;
     let mut optim = run.profile.train.optimizer.init();
-    let schedule = scheduler(&run.profile)?;
-    let pipeline = image_pipeline(run);
+    let schedule = run.profile.noise_scheduler()?;
+    let pipeline = ImagePipeline::of_run(run);
     let h = &run.profile.horizon;
     let raw = raw_obs(&run.data, batch, h.n_obs_steps, 3);
     let mut times = Vec::new();

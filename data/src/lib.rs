@@ -53,10 +53,22 @@ pub const STATE: &str = "state";
 pub const TARGET: &str = "target";
 /// Standard `data/` key: tactile, f32 `[N, 748, 3]` or u8 `[N, 4, 72, 72, 3]`.
 pub const TACTILE: &str = "tactile";
+/// Suffix of every camera key: camera `name` is stored under `data/<name>_image`.
+pub const IMAGE_SUFFIX: &str = "_image";
 /// Standard `data/` key: third-person camera, u8 `[N, H, W, 3]`.
 pub const AGENTVIEW_IMAGE: &str = "agentview_image";
 /// Standard `data/` key: wrist camera, u8 `[N, H, W, 3]`.
 pub const WRISTVIEW_IMAGE: &str = "wristview_image";
+
+/// The `data/` key of camera `name` (`agentview` → `agentview_image`).
+pub fn camera_key(name: &str) -> String {
+    format!("{name}{IMAGE_SUFFIX}")
+}
+
+/// The camera of a `data/` key, if it is a camera key (`wristview_image` → `wristview`).
+pub fn camera_of_key(key: &str) -> Option<&str> {
+    key.strip_suffix(IMAGE_SUFFIX)
+}
 /// Standard `data/` key: simulation time in seconds, f64 `[N]`.
 pub const TIME: &str = "time";
 /// Standard `meta/` key: the episode's seed, u64 `[E]`.

@@ -91,6 +91,13 @@ impl Layout {
             .map(|f| f.range.clone())
     }
 
+    /// The slice of field `name`, or an empty range at the end for a field the layout does
+    /// not have (so indexing with it selects nothing instead of panicking).
+    pub fn slice_of(&self, name: &str) -> Range<usize> {
+        let end = self.dim();
+        self.range(name).unwrap_or(end..end)
+    }
+
     /// The field that owns flat index `index`.
     pub fn field_of(&self, index: usize) -> Option<&Field> {
         self.fields.iter().find(|f| f.range.contains(&index))
@@ -112,5 +119,7 @@ mod tests {
         assert_eq!(target.range(names::HAND_QPOS), Some(9..25));
         assert_eq!(target.field_of(8).map(|f| f.name), Some(names::EE_ROT6D));
         assert_eq!(target.range("gripper"), None);
+        assert_eq!(target.slice_of("gripper"), 25..25);
+        assert_eq!(Layout::state(20).slice_of(names::EE_QUAT), 3..7);
     }
 }

@@ -5,6 +5,7 @@
 
 pub mod activation;
 pub mod backend;
+pub mod checkpoint;
 pub mod conv;
 pub mod diffusion;
 pub mod digit_attention;
@@ -14,9 +15,11 @@ pub mod mlp;
 pub mod normalizer;
 pub mod obs_encoder;
 pub mod policy;
+pub mod preprocess;
 pub mod profile;
 pub mod residual;
 pub mod resnet1d;
+pub mod rng;
 pub mod tactile_encoder;
 pub mod train;
 pub mod trained;

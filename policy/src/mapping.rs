@@ -24,7 +24,7 @@ use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 
 use crate::mlp::{Mlp, MlpConfig};
-use crate::residual::{absolute, residual_dim};
+use crate::residual::{ResidualError, absolute, residual_dim, target_from};
 use crate::resnet1d::ModelError;
 use crate::tactile_encoder::{TactileEncoder, TactileEncoderConfig};
 
@@ -35,6 +35,25 @@ pub enum MappingOutput {
     Residual,
     /// The target a directly (ablation).
     Absolute,
+}
+
+impl MappingOutput {
+    /// The controller target from a (raw) state and the mapping's unnormalised output:
+    /// `state ⊕ Δ` for the residual mapping, the output itself for the absolute one.
+    ///
+    /// # Errors
+    /// [`ResidualError`] for lengths that do not fit.
+    pub fn target(
+        self,
+        state: &[f32],
+        output: &[f32],
+        n_hand: usize,
+    ) -> Result<Vec<f32>, ResidualError> {
+        match self {
+            Self::Residual => target_from(state, output, n_hand),
+            Self::Absolute => Ok(output.to_vec()),
+        }
+    }
 }
 
 /// What the mapping sees.

@@ -7,6 +7,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::diffusion::{NoiseScheduler, NoiseSchedulerConfig, SchedulerError};
 use crate::train::{EmaConfig, LrDecay, OptimizerSettings};
 
 /// The built-in `paper` profile (diffusion_policy / paper sizes).
@@ -260,6 +261,18 @@ impl Profile {
             source_name: self.name.clone(),
             message: e.to_string(),
         })
+    }
+
+    /// The noise schedule and DDIM sampler of this profile.
+    ///
+    /// # Errors
+    /// [`SchedulerError`] naming a bad schedule setting.
+    pub fn noise_scheduler(&self) -> Result<NoiseScheduler, SchedulerError> {
+        NoiseScheduler::new(
+            NoiseSchedulerConfig::new()
+                .with_train_steps(self.diffusion.train_timesteps)
+                .with_inference_steps(self.diffusion.inference_steps),
+        )
     }
 
     /// Checks that the sizes fit together.

@@ -1,38 +1,55 @@
 //! A trained policy loaded from a run folder: [`TrainedPolicy`] implements [`Policy`] for
 //! CGP and both baselines, from the newest checkpoint (or a given one), with the EMA
-//! weights of the denoiser and the normalisers saved next to them.
+//! weights of the denoiser and the normalisers saved next to them. This is inference: it
+//! uses the policy's own preprocessing ([`crate::preprocess`]), checkpoints
+//! ([`crate::checkpoint`]) and RNG ([`crate::rng`]), never the training code.
 //!
 //! Per replanning: the T_o observations are normalised exactly as at training (state and
 //! tactile by the saved normalisers, images pooled and centre-cropped), 8 DDIM steps
-//! sample a trajectory, and
-//! - the baselines unnormalise it into targets a_{t..t+T};
-//! - CGP splits it into x̂ and ĥ, decodes ĥ with the VAE (taxel arrays), maps each
-//!   (x̂, û) to a target with M_φ, and reports x̂, ĥ and the decoded tactile (in N).
+//! sample a trajectory from host-drawn noise, and
+//! - the baselines unnormalise it into targets;
+//! - CGP splits it into x̂ and ĥ, decodes the rows it needs with the VAE (taxel arrays;
+//!   Digit360 on request), maps each (x̂, û) to a target with M_φ, and reports x̂, ĥ and the
+//!   decoded tactile.
 //!
-//! The targets executed are the T_a rows from the current step (row T_o − 1 of the window,
-//! as diffusion_policy). The sampling noise of call `k` after [`Policy::reset`] comes from
-//! `device.seed(derive_seed(seed, k))`, so a rollout is reproducible from its seed.
+//! **Window rows.** The diffused window has rows t − T_o + 1 … t − T_o + T. The baselines'
+//! row r is a_{t−T_o+1+r}; CGP's row r is [x, h]_{t−T_o+2+r} (its training rows hold the
+//! *next* state, see `train::derived`). The targets executed are the T_a rows from row
+//! T_o − 1 (a_t onwards, as diffusion_policy), and CGP's plan rows start at window row
+//! T_o − 2, so that `predicted_*[k]` is x̂_{t+k} (see [`crate::policy`]).
+//!
+//! **Seeding and batches.** A row's starting noise is drawn on the host from its
+//! [`PlanSeed`] (episode seed, replanning index) alone. [`Policy::act_batch`] computes
+//! every row as its own batch-1 pass: gemm picks its kernels and K-blocking by matrix size,
+//! so rows of a batch of 8 differ from the same rows alone in the last bits, and a rollout
+//! would then depend on which other episodes happen to be replanning with it.
+//! [`TrainedPolicy::plan_raw`] runs true batches (benchmarks measure both).
+//! [`Policy::act`] seeds call `k` after [`Policy::reset`] with (policy seed, k).
 
 use std::borrow::Cow;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::tensor::{Device, Tensor, TensorData};
 use cgp_env::observation::{CAMERAS, ObservationHistory, Tactile};
+use cgp_env::spaces::{Layout, names};
 
+use crate::checkpoint::{Checkpoint, CheckpointError, CheckpointManager, CheckpointMeta};
 use crate::diffusion::NoiseScheduler;
 use crate::methods::Method;
-use crate::methods::build::{MethodModel, RunConfig};
-use crate::methods::cgp::Cgp;
+use crate::methods::build::{MethodModel, RunConfig, TactileSpec};
+use crate::methods::cgp::{Cgp, TactileVae};
 use crate::methods::denoiser::Denoiser;
 use crate::normalizer::MinMaxNormalizer;
-use crate::policy::{Plan, PlanTiming, Policy, PolicyError, check_finite};
-use crate::train::checkpoint::{Checkpoint, CheckpointError};
-use crate::train::derived::target_of;
-use crate::train::manager::CheckpointManager;
-use crate::train::prepare::{self, ImagePipeline, Normalizers, RawObs, RawTactile};
-use crate::train::rng::derive_seed;
-use crate::train::run::{image_pipeline, meta_of, scheduler};
+use crate::policy::{
+    Decode, Plan, PlanOptions, PlanSeed, PlanTiming, Policy, PolicyError, check_finite,
+};
+use crate::preprocess::{self, ImagePipeline, Normalizers, RawObs, RawTactile};
+use crate::rng::{SplitMix64, derive_seed};
+
+/// Stream of the DDIM starting noise, mixed into the episode seed.
+const NOISE_STREAM: u64 = 0xD1FF_0000_0000_0005;
 
 /// Why a policy could not be loaded, naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -83,7 +100,11 @@ pub struct TrainedPolicy {
     calls: u64,
 }
 
-fn read_config(run_dir: &Path) -> Result<RunConfig, LoadError> {
+/// Reads a run folder's `config.json`.
+///
+/// # Errors
+/// [`LoadError::Config`] naming the file.
+pub fn read_run_config(run_dir: &Path) -> Result<RunConfig, LoadError> {
     let path = run_dir.join("config.json");
     let text = std::fs::read_to_string(&path).map_err(|e| LoadError::Config {
         path: path.clone(),
@@ -93,6 +114,25 @@ fn read_config(run_dir: &Path) -> Result<RunConfig, LoadError> {
         path,
         reason: e.to_string(),
     })
+}
+
+/// The checkpoints of a run folder that hold a finished diffusion stage's EMA weights,
+/// oldest first.
+///
+/// # Errors
+/// [`LoadError`] for an unreadable checkpoint folder.
+pub fn policy_checkpoints(run_dir: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    let manager = CheckpointManager::new(run_dir.join("checkpoints"), usize::MAX)?;
+    let mut out = Vec::new();
+    for (_, dir) in manager.list()? {
+        if let Ok(ckpt) = Checkpoint::open_unchecked(&dir)
+            && ckpt.state().stage == "diffusion"
+            && ckpt.has("ema.safetensors")
+        {
+            out.push(dir);
+        }
+    }
+    Ok(out)
 }
 
 impl TrainedPolicy {
@@ -123,8 +163,8 @@ impl TrainedPolicy {
         expect: Option<(Method, &str)>,
         device: &Device,
     ) -> Result<Self, LoadError> {
-        let run = read_config(run_dir)?;
-        let mut meta = meta_of(&run).map_err(|e| LoadError::Model(e.to_string()))?;
+        let run = read_run_config(run_dir)?;
+        let mut meta = CheckpointMeta::of_run(&run)?;
         if let Some((method, profile)) = expect {
             meta.method = method.name().to_owned();
             meta.profile = profile.to_owned();
@@ -163,15 +203,28 @@ impl TrainedPolicy {
                 Networks::Cgp(Box::new(cgp))
             }
         };
+        Self::assemble(run, norms, nets, device, checkpoint.to_owned())
+    }
+
+    fn assemble(
+        run: RunConfig,
+        norms: Normalizers,
+        nets: Networks,
+        device: &Device,
+        checkpoint: PathBuf,
+    ) -> Result<Self, LoadError> {
         Ok(Self {
-            scheduler: scheduler(&run.profile).map_err(|e| LoadError::Model(e.to_string()))?,
-            pipeline: image_pipeline(&run),
+            scheduler: run
+                .profile
+                .noise_scheduler()
+                .map_err(|e| LoadError::Model(e.to_string()))?,
+            pipeline: ImagePipeline::of_run(&run),
             seed: run.profile.train.seed,
             run,
             norms,
             nets,
             device: device.clone(),
-            checkpoint: checkpoint.to_owned(),
+            checkpoint,
             calls: 0,
         })
     }
@@ -202,26 +255,16 @@ impl TrainedPolicy {
             ),
         };
         let norms = Normalizers {
-            state: unit("state", spec.state_dim)?,
-            action: unit("target", spec.action_dim)?,
+            state: unit(cgp_data::STATE, spec.state_dim)?,
+            action: unit(cgp_data::TARGET, spec.action_dim)?,
             tactile: match spec.tactile {
-                Some(crate::methods::build::TactileSpec::Array { .. }) => Some(unit("tactile", 3)?),
+                Some(TactileSpec::Array { .. }) => Some(unit(cgp_data::TACTILE, 3)?),
                 _ => None,
             },
             latent,
             mapping,
         };
-        Ok(Self {
-            scheduler: scheduler(&run.profile).map_err(|e| model(e.to_string()))?,
-            pipeline: image_pipeline(&run),
-            seed: run.profile.train.seed,
-            run,
-            norms,
-            nets,
-            device: device.clone(),
-            checkpoint: PathBuf::new(),
-            calls: 0,
-        })
+        Self::assemble(run, norms, nets, device, PathBuf::new())
     }
 
     /// The run's config.
@@ -234,13 +277,13 @@ impl TrainedPolicy {
         &self.checkpoint
     }
 
-    /// Seeds the sampling noise (e.g. from the rollout's (seed, episode)); also resets.
+    /// Seeds [`Policy::act`]'s sampling noise (e.g. from the rollout's seed); also resets.
     pub fn reseed(&mut self, seed: u64) {
         self.seed = seed;
         self.calls = 0;
     }
 
-    /// The raw (batch-1) observation windows of a history.
+    /// The raw (batch-1) observation windows of a history, normalised as at training.
     ///
     /// # Errors
     /// [`PolicyError::Observation`] naming what does not fit.
@@ -281,7 +324,7 @@ impl TrainedPolicy {
                 )));
             }
             for (key, dst) in spec.cameras.iter().zip(&mut images) {
-                let name = key.strip_suffix("_image").unwrap_or(key);
+                let name = cgp_data::camera_of_key(key).unwrap_or(key);
                 let c = CAMERAS
                     .iter()
                     .position(|n| *n == name)
@@ -294,20 +337,23 @@ impl TrainedPolicy {
             }
             match (&o.tactile, &spec.tactile) {
                 (_, None) => {}
-                (Tactile::Array(v), Some(_)) => {
-                    let mut v = v.clone();
-                    if let Some(n) = &self.norms.tactile {
-                        prepare::apply(n, &mut v).map_err(|e| bad(e.to_string()))?;
-                    }
-                    tactile_f.extend(v);
+                (Tactile::Array(v), Some(TactileSpec::Array { .. })) => {
+                    tactile_f.extend(self.normalized_taxels(v)?);
                 }
-                (Tactile::Images(b), Some(_)) => tactile_b.extend_from_slice(b),
+                (Tactile::Images(b), Some(TactileSpec::Digit { .. })) => {
+                    tactile_b.extend_from_slice(b);
+                }
+                _ => {
+                    return Err(bad(
+                        "tactile observation of the other modality (array vs Digit360)".into(),
+                    ));
+                }
             }
         }
         let tactile = match spec.tactile {
             None => None,
-            Some(_) if !tactile_b.is_empty() => Some(RawTactile::Digit(Cow::Owned(tactile_b))),
-            Some(_) => Some(RawTactile::Array(Cow::Owned(tactile_f))),
+            Some(TactileSpec::Digit { .. }) => Some(RawTactile::Digit(Cow::Owned(tactile_b))),
+            Some(TactileSpec::Array { .. }) => Some(RawTactile::Array(Cow::Owned(tactile_f))),
         };
         Ok(RawObs {
             batch: 1,
@@ -319,16 +365,36 @@ impl TrainedPolicy {
         })
     }
 
-    /// Plans for every window of a batch (batch 1 from [`Policy::act`]; larger batches for
-    /// benchmarks and vectorised rollouts).
+    fn normalized_taxels(&self, forces: &[f32]) -> Result<Vec<f32>, PolicyError> {
+        let mut v = forces.to_vec();
+        if let Some(n) = &self.norms.tactile {
+            preprocess::apply(n, &mut v).map_err(|e| PolicyError::Observation(e.to_string()))?;
+        }
+        Ok(v)
+    }
+
+    /// Plans for every window of a batch at once (one forward pass of batch `raw.batch`;
+    /// row i's noise from `seeds[i]`). Rows of a true batch are not bitwise those of the
+    /// same windows alone (see the module doc): rollouts use [`Policy::act_batch`].
     ///
     /// # Errors
-    /// [`PolicyError`] for observations that do not fit or a non-finite target.
-    pub fn plan_batch(&mut self, raw: &RawObs<'_>) -> Result<Vec<Plan>, PolicyError> {
+    /// [`PolicyError`] for observations that do not fit or a non-finite target (naming the
+    /// row).
+    pub fn plan_raw(
+        &self,
+        raw: &RawObs<'_>,
+        seeds: &[PlanSeed],
+        options: PlanOptions,
+    ) -> Result<Vec<Plan>, PolicyError> {
         let other = |e: String| PolicyError::Other(e);
         let start = Instant::now();
-        self.device.seed(derive_seed(self.seed, self.calls));
-        self.calls += 1;
+        if seeds.len() != raw.batch {
+            return Err(other(format!(
+                "{} seeds for a batch of {}",
+                seeds.len(),
+                raw.batch
+            )));
+        }
         let obs = self
             .pipeline
             .obs_batch(raw, &self.run.data, None, &self.device)
@@ -344,18 +410,18 @@ impl TrainedPolicy {
         self.device.sync().map_err(|e| other(format!("{e:?}")))?;
         let encode_secs = start.elapsed().as_secs_f64();
         let y = denoiser
-            .sample_from(cond, &self.scheduler)
+            .sample_from_noise(cond, self.noise(seeds, denoiser), &self.scheduler)
             .map_err(|e| other(e.to_string()))?;
         let [b, t, w] = y.dims();
         let y_host = host(y.clone())?; // reading back waits for the device
         let denoise_secs = start.elapsed().as_secs_f64() - encode_secs;
         let mut plans = match &self.nets {
             Networks::Diffusion(_) => self.baseline_plans(&y_host, [b, t, w])?,
-            Networks::Cgp(c) => self.cgp_plans(c, y, &y_host)?,
+            Networks::Cgp(c) => self.cgp_plans(c, y, &y_host, options.decode)?,
         };
         let total = start.elapsed().as_secs_f64();
-        for plan in &mut plans {
-            check_finite(&plan.targets)?;
+        for (row, plan) in plans.iter_mut().enumerate() {
+            check_finite(row, &plan.targets)?;
             plan.timing = PlanTiming {
                 encode_secs,
                 denoise_secs,
@@ -366,9 +432,26 @@ impl TrainedPolicy {
         Ok(plans)
     }
 
-    fn executed(&self) -> std::ops::Range<usize> {
+    /// The starting noise `[batch, T, width]`, row i drawn from `seeds[i]` alone.
+    fn noise(&self, seeds: &[PlanSeed], denoiser: &Denoiser) -> Tensor<3> {
+        let (t, w) = (denoiser.horizon(), denoiser.width());
+        let mut values = Vec::with_capacity(seeds.len() * t * w);
+        for s in seeds {
+            let mut rng = SplitMix64::new(derive_seed(s.episode_seed ^ NOISE_STREAM, s.replan));
+            values.extend(rng.standard_normal(t * w));
+        }
+        tensor3(values, [seeds.len(), t, w], &self.device)
+    }
+
+    /// The executed rows of the window: T_a rows from T_o − 1.
+    fn executed(&self) -> Range<usize> {
         let h = &self.run.profile.horizon;
         h.n_obs_steps - 1..h.n_obs_steps - 1 + h.n_action_steps
+    }
+
+    /// The window row of CGP's plan row 0 (x̂_t): T_o − 2 (CGP needs T_o ≥ 2).
+    fn first_plan_row(&self) -> usize {
+        self.run.profile.horizon.n_obs_steps.saturating_sub(2)
     }
 
     fn baseline_plans(&self, y: &[f32], [b, t, w]: [usize; 3]) -> Result<Vec<Plan>, PolicyError> {
@@ -391,44 +474,72 @@ impl TrainedPolicy {
         Ok(plans)
     }
 
-    fn cgp_plans(&self, cgp: &Cgp, y: Tensor<3>, y_host: &[f32]) -> Result<Vec<Plan>, PolicyError> {
+    fn cgp_plans(
+        &self,
+        cgp: &Cgp,
+        y: Tensor<3>,
+        y_host: &[f32],
+        decode: Decode,
+    ) -> Result<Vec<Plan>, PolicyError> {
         let other = |e: String| PolicyError::Other(e);
         let [b, t, w] = y.dims();
         let spec = &self.run.data;
         let (sd, m) = (spec.state_dim, w - spec.state_dim);
-        let latent_norm = self
-            .norms
-            .latent
-            .as_ref()
-            .ok_or_else(|| other("no latent normaliser".into()))?;
-        let map_norm = self
-            .norms
-            .mapping
-            .as_ref()
-            .ok_or_else(|| other("no mapping normaliser".into()))?;
+        let (latent_norm, map_norm) = match (&self.norms.latent, &self.norms.mapping) {
+            (Some(l), Some(m)) => (l, m),
+            _ => return Err(other("CGP without latent or mapping normaliser".into())),
+        };
         let (states_n, latents_n) = split_rows(y_host, w, sd);
         let mut latents = latents_n;
-        prepare::unapply(latent_norm, &mut latents).map_err(|e| other(e.to_string()))?;
+        unapply(latent_norm, &mut latents)?;
         let mut states = states_n.clone();
-        prepare::unapply(&self.norms.state, &mut states).map_err(|e| other(e.to_string()))?;
+        unapply(&self.norms.state, &mut states)?;
         let executed = self.executed();
+        let first = self.first_plan_row();
+        let array = matches!(cgp.vae, TactileVae::Array(_));
+        let decode_rows = match decode {
+            Decode::Horizon => first..t,
+            Decode::Mapped | Decode::Executed => executed.clone(),
+        };
         let (out, decoded) = cgp.map_horizon(
             tensor3(states_n, [b, t, sd], &self.device),
             tensor3(latents.clone(), [b, t, m], &self.device),
             executed.clone(),
+            decode_rows.clone(),
         );
         let [_, r, d] = out.dims();
         let mut out = host(out)?;
-        unapply_min_max(map_norm, &mut out)?;
-        let mut tactile = match decoded {
-            Some(u) => host(u)?,
+        unapply(map_norm, &mut out)?;
+        let tactile = match decoded {
+            Some(u) => {
+                let mut u = host(u)?;
+                if let Some(n) = &self.norms.tactile {
+                    unapply(n, &mut u)?;
+                }
+                u
+            }
             None => Vec::new(),
         };
-        if let Some(n) = &self.norms.tactile {
-            prepare::unapply(n, &mut tactile).map_err(|e| other(e.to_string()))?;
-        }
+        let digit = match (&cgp.vae, decode) {
+            (TactileVae::Image(vae), Decode::Executed | Decode::Horizon) => {
+                let rows: Vec<f32> = (0..b)
+                    .flat_map(|i| {
+                        decode_rows
+                            .clone()
+                            .flat_map(move |k| (i * t + k) * m..(i * t + k + 1) * m)
+                    })
+                    .map(|j| latents[j])
+                    .collect();
+                let n = b * decode_rows.len();
+                digit_bytes(host(vae.decode(tensor2(rows, [n, m], &self.device)))?)
+            }
+            _ => Vec::new(),
+        };
+        let quat = Layout::state(spec.n_hand).slice_of(names::EE_QUAT);
         let mode = cgp.mapping.output();
-        let per_tactile = tactile.len() / (b * t).max(1);
+        let rows_out = t - first;
+        let per_decoded = |buf_len: usize| buf_len / (b * decode_rows.len()).max(1);
+        let (pt, pd) = (per_decoded(tactile.len()), per_decoded(digit.len()));
         let mut plans = Vec::with_capacity(b);
         for i in 0..b {
             let row = |buf: &[f32], k: usize, width: usize| {
@@ -436,30 +547,106 @@ impl TrainedPolicy {
             };
             let mut targets = Vec::new();
             for (j, k) in executed.clone().take(r).enumerate() {
-                let x = normalized_quat(row(&states, k, sd));
+                let x = normalized_quat(row(&states, k, sd), quat.clone());
                 let mapped = &out[(i * r + j) * d..(i * r + j + 1) * d];
-                let a =
-                    target_of(&x, mapped, spec.n_hand, mode).map_err(|e| other(e.to_string()))?;
+                let a = mode
+                    .target(&x, mapped, spec.n_hand)
+                    .map_err(|e| other(e.to_string()))?;
                 targets.push(a.iter().map(|&v| f64::from(v)).collect());
             }
+            let decoded_row = |k: usize, per: usize| -> Option<Range<usize>> {
+                let j = k.checked_sub(decode_rows.start)?;
+                (per > 0 && decode_rows.contains(&k)).then(|| {
+                    (i * decode_rows.len() + j) * per..(i * decode_rows.len() + j + 1) * per
+                })
+            };
+            let window = first..t;
             plans.push(Plan {
                 targets,
-                predicted_states: (0..t).map(|k| row(&states, k, sd)).collect(),
-                predicted_latents: (0..t).map(|k| row(&latents, k, m)).collect(),
-                predicted_tactile: if per_tactile == 0 {
+                predicted_states: window.clone().map(|k| row(&states, k, sd)).collect(),
+                predicted_latents: window.clone().map(|k| row(&latents, k, m)).collect(),
+                predicted_tactile: if array {
+                    window
+                        .clone()
+                        .map(|k| decoded_row(k, pt).map_or_else(Vec::new, |s| tactile[s].to_vec()))
+                        .collect()
+                } else {
+                    Vec::new()
+                },
+                predicted_digit360: if array {
                     Vec::new()
                 } else {
-                    (0..t).map(|k| row(&tactile, k, per_tactile)).collect()
+                    window
+                        .map(|k| decoded_row(k, pd).map_or_else(Vec::new, |s| digit[s].to_vec()))
+                        .collect()
                 },
                 timing: PlanTiming::default(),
             });
+            debug_assert_eq!(plans[i].predicted_states.len(), rows_out);
         }
         Ok(plans)
     }
+
+    /// CGP's VAE encoding E(u) (the posterior mean) of an observed tactile frame, in the
+    /// space of [`Plan::predicted_latents`]; `None` for the baselines.
+    ///
+    /// # Errors
+    /// [`PolicyError::Observation`] for a frame of the wrong modality or size.
+    pub fn encode_tactile(&self, tactile: &Tactile) -> Result<Option<Vec<f32>>, PolicyError> {
+        let Networks::Cgp(cgp) = &self.nets else {
+            return Ok(None);
+        };
+        let bad = |s: String| PolicyError::Observation(s);
+        let h = match (&cgp.vae, tactile, self.run.data.tactile) {
+            (TactileVae::Array(vae), Tactile::Array(v), Some(TactileSpec::Array { taxels })) => {
+                if v.len() != taxels * 3 {
+                    return Err(bad(format!(
+                        "{} taxel values, expected {taxels} × 3",
+                        v.len()
+                    )));
+                }
+                let x = tensor3(self.normalized_taxels(v)?, [1, taxels, 3], &self.device);
+                vae.encode_mean(x)
+            }
+            (
+                TactileVae::Image(vae),
+                Tactile::Images(b),
+                Some(TactileSpec::Digit { sensors, size }),
+            ) => {
+                let x = preprocess::digit_frames(b, 1, sensors, size, &self.device)
+                    .map_err(|e| bad(e.to_string()))?;
+                vae.encode_mean(x)
+            }
+            _ => {
+                return Err(bad(
+                    "tactile of the other modality (array vs Digit360)".into()
+                ));
+            }
+        };
+        host(h).map(Some)
+    }
+
+    /// One history's plan, as a batch of 1.
+    fn plan_one(
+        &self,
+        history: &ObservationHistory,
+        seed: PlanSeed,
+        options: PlanOptions,
+    ) -> Result<Plan, PolicyError> {
+        let raw = self.raw_obs(history)?;
+        self.plan_raw(&raw, &[seed], options)?
+            .pop()
+            .ok_or_else(|| PolicyError::Other("empty plan batch".into()))
+    }
+
+    /// Hand joints n_h of the robot the policy was trained for.
+    pub fn n_hand(&self) -> usize {
+        self.run.data.n_hand
+    }
 }
 
-fn unapply_min_max(norm: &MinMaxNormalizer, values: &mut [f32]) -> Result<(), PolicyError> {
-    prepare::unapply(norm, values).map_err(|e| PolicyError::Other(e.to_string()))
+fn unapply(norm: &MinMaxNormalizer, values: &mut [f32]) -> Result<(), PolicyError> {
+    preprocess::unapply(norm, values).map_err(|e| PolicyError::Other(e.to_string()))
 }
 
 fn split_rows(y: &[f32], w: usize, sd: usize) -> (Vec<f32>, Vec<f32>) {
@@ -472,20 +659,33 @@ fn split_rows(y: &[f32], w: usize, sd: usize) -> (Vec<f32>, Vec<f32>) {
     (s, l)
 }
 
-/// The predicted quaternion (entries 3..7) rescaled to unit length.
-fn normalized_quat(mut x: Vec<f32>) -> Vec<f32> {
-    let n = x[3..7].iter().map(|v| v * v).sum::<f32>().sqrt();
+/// The predicted quaternion (entries `quat` of the state) rescaled to unit length.
+fn normalized_quat(mut x: Vec<f32>, quat: Range<usize>) -> Vec<f32> {
+    let q = &mut x[quat];
+    let n = q.iter().map(|v| v * v).sum::<f32>().sqrt();
     if n > 1e-6 {
-        for v in &mut x[3..7] {
+        for v in q.iter_mut() {
             *v /= n;
         }
     } else {
-        x[3..7].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+        q.copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
     }
     x
 }
 
+/// Decoded Digit360 images in [−1, 1] as bytes (the observation's encoding).
+fn digit_bytes(values: Vec<f32>) -> Vec<u8> {
+    values
+        .into_iter()
+        .map(|v| ((v + 1.0) * 127.5).round().clamp(0.0, 255.0) as u8)
+        .collect()
+}
+
 fn tensor3(values: Vec<f32>, shape: [usize; 3], device: &Device) -> Tensor<3> {
+    Tensor::from_data(TensorData::new(values, shape), device)
+}
+
+fn tensor2(values: Vec<f32>, shape: [usize; 2], device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(values, shape), device)
 }
 
@@ -493,6 +693,15 @@ fn host<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>, PolicyError> {
     t.into_data()
         .try_to_vec::<f32>()
         .map_err(|e| PolicyError::Other(format!("cannot read the network output back: {e:?}")))
+}
+
+/// Re-labels a batch-1 error as row `row`'s.
+fn in_row(err: PolicyError, row: usize) -> PolicyError {
+    match err {
+        PolicyError::NonFinite { step, index, .. } => PolicyError::NonFinite { row, step, index },
+        PolicyError::Observation(s) => PolicyError::Observation(format!("row {row}: {s}")),
+        PolicyError::Other(s) => PolicyError::Other(format!("row {row}: {s}")),
+    }
 }
 
 impl Policy for TrainedPolicy {
@@ -505,10 +714,41 @@ impl Policy for TrainedPolicy {
     }
 
     fn act(&mut self, history: &ObservationHistory) -> Result<Plan, PolicyError> {
-        let raw = self.raw_obs(history)?;
-        let mut plans = self.plan_batch(&raw)?;
-        plans
+        let seed = PlanSeed {
+            episode_seed: self.seed,
+            replan: self.calls,
+        };
+        self.calls += 1;
+        let options = PlanOptions {
+            decode: Decode::Horizon,
+        };
+        self.act_batch(&[history], &[seed], options)
             .pop()
-            .ok_or_else(|| PolicyError::Other("empty plan batch".into()))
+            .unwrap_or_else(|| Err(PolicyError::Other("empty plan batch".into())))
+    }
+
+    fn act_batch(
+        &mut self,
+        histories: &[&ObservationHistory],
+        seeds: &[PlanSeed],
+        options: PlanOptions,
+    ) -> Vec<Result<Plan, PolicyError>> {
+        if histories.len() != seeds.len() {
+            let msg = format!("{} seeds for {} histories", seeds.len(), histories.len());
+            return histories
+                .iter()
+                .enumerate()
+                .map(|(row, _)| Err(in_row(PolicyError::Other(msg.clone()), row)))
+                .collect();
+        }
+        histories
+            .iter()
+            .zip(seeds)
+            .enumerate()
+            .map(|(row, (history, seed))| {
+                self.plan_one(history, *seed, options)
+                    .map_err(|e| in_row(e, row))
+            })
+            .collect()
     }
 }

@@ -256,6 +256,16 @@ fn denoiser_config(
 }
 
 fn cgp_config(profile: &Profile, data: &DataSpec) -> Result<CgpConfig, BuildError> {
+    if profile.horizon.n_obs_steps < 2 {
+        return Err(BuildError {
+            field: "horizon.n_obs_steps".into(),
+            reason: format!(
+                "is {}; CGP needs T_o ≥ 2: its window row T_o − 2 is the re-predicted x_t of \
+                 every plan",
+                profile.horizon.n_obs_steps
+            ),
+        });
+    }
     let m = &profile.mapping;
     let (array_vae, image_vae, mapping, latent) = match need_tactile(data)? {
         TactileSpec::Array { taxels } => {
@@ -326,7 +336,10 @@ mod tests {
             action_dim: 29,
             n_hand: 20,
             tactile: Some(TactileSpec::Array { taxels: 748 }),
-            cameras: vec!["agentview_image".into(), "wristview_image".into()],
+            cameras: vec![
+                cgp_data::AGENTVIEW_IMAGE.into(),
+                cgp_data::WRISTVIEW_IMAGE.into(),
+            ],
             image_size: [90, 160],
         }
     }

@@ -157,36 +157,48 @@ impl Cgp {
         )
     }
 
-    /// The mapping over the rows `rows` of a horizon: â_{t+k} = M_φ(x̂_{t+k}, û_{t+k})
-    /// for k in `rows` (the executed T_a rows; `0..T` for all). For an array VAE, every
-    /// row's latents are decoded by G (the plan shows the whole predicted horizon) and
-    /// the rows mapped are re-encoded by the mapping; for Digit360 the latents go to the
-    /// mapping directly. Inputs are in the spaces the mapping was trained in (normalised
-    /// state; latents in the VAE's latent space). `rows` is clamped to the horizon.
+    /// The mapping over the rows `rows` of a horizon: â = M_φ(x̂, û) for each row in
+    /// `rows` (the executed T_a rows). For an array VAE the latents of the rows `decode`
+    /// (which must hold `rows`; both are clamped to the horizon) are decoded by G, and the
+    /// mapped rows among them are re-encoded by the mapping; for Digit360 the latents go to
+    /// the mapping directly and nothing is decoded. Inputs are in the spaces the mapping was
+    /// trained in (normalised state; latents in the VAE's latent space).
     ///
     /// # Shapes
     /// - `states`: `[batch, T, 7 + n_h]`, `latents`: `[batch, T, M]` → (`[batch,
-    ///   rows.len(), mapping output]`, decoded tactile `[batch · T, 748, 3]` for arrays).
+    ///   rows.len(), mapping output]`, decoded tactile `[batch, decode.len(), taxels, 3]`
+    ///   for arrays).
     pub fn map_horizon(
         &self,
         states: Tensor<3>,
         latents: Tensor<3>,
         rows: Range<usize>,
-    ) -> (Tensor<3>, Option<Tensor<3>>) {
+        decode: Range<usize>,
+    ) -> (Tensor<3>, Option<Tensor<4>>) {
         let [b, t, s] = states.dims();
         let m = latents.dims()[2];
-        let end = rows.end.min(t);
-        let rows = rows.start.min(end)..end;
+        let clamp = |r: Range<usize>| {
+            let end = r.end.min(t);
+            r.start.min(end)..end
+        };
+        let rows = clamp(rows);
+        let decode = clamp(decode.start.min(rows.start)..decode.end.max(rows.end));
         let r = rows.len();
         let picked = states.slice([0..b, rows.clone(), 0..s]).reshape([b * r, s]);
         let (out, decoded) = match &self.vae {
             TactileVae::Array(vae) => {
-                let tactile = vae.decode(latents.reshape([b * t, m]));
+                let dl = decode.len();
+                let tactile = vae.decode(
+                    latents
+                        .slice([0..b, decode.clone(), 0..m])
+                        .reshape([b * dl, m]),
+                );
                 let [_, n, c] = tactile.dims();
+                let tactile = tactile.reshape([b, dl, n, c]);
+                let first = rows.start - decode.start;
                 let mapped = tactile
                     .clone()
-                    .reshape([b, t, n, c])
-                    .slice([0..b, rows, 0..n, 0..c])
+                    .slice([0..b, first..first + r, 0..n, 0..c])
                     .reshape([b * r, n, c]);
                 (self.mapping.forward(picked, mapped), Some(tactile))
             }

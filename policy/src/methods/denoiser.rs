@@ -251,7 +251,8 @@ impl Denoiser {
         self.sample_from(self.condition(obs)?, scheduler)
     }
 
-    /// [`Self::sample`] from a global condition already computed by [`Self::condition`].
+    /// [`Self::sample`] from a global condition already computed by [`Self::condition`],
+    /// starting from the device's seeded noise.
     ///
     /// # Shapes
     /// - `cond`: `[batch, global_cond_dim]` → `[batch, T, width]`.
@@ -263,13 +264,41 @@ impl Denoiser {
         cond: Tensor<2>,
         scheduler: &NoiseScheduler,
     ) -> Result<Tensor<3>, DenoiserError> {
+        let noise = Tensor::<3>::random(
+            [cond.dims()[0], self.horizon, self.width],
+            Distribution::Normal(0.0, 1.0),
+            &cond.device(),
+        );
+        self.sample_from_noise(cond, noise, scheduler)
+    }
+
+    /// The DDIM loop from the starting noise `noise` (DDIM with η = 0 draws nothing else,
+    /// so the noise alone decides the sample).
+    ///
+    /// # Shapes
+    /// - `cond`: `[batch, global_cond_dim]`, `noise`: `[batch, T, width]` → `[batch, T,
+    ///   width]`.
+    ///
+    /// # Errors
+    /// [`DenoiserError::Trajectory`] for noise of the wrong shape,
+    /// [`DenoiserError::Scheduler`] for a bad timestep.
+    pub fn sample_from_noise(
+        &self,
+        cond: Tensor<2>,
+        noise: Tensor<3>,
+        scheduler: &NoiseScheduler,
+    ) -> Result<Tensor<3>, DenoiserError> {
         let device = cond.device();
         let batch = cond.dims()[0];
-        let mut y = Tensor::<3>::random(
-            [batch, self.horizon, self.width],
-            Distribution::Normal(0.0, 1.0),
-            &device,
-        );
+        let dims = noise.dims();
+        if dims != [batch, self.horizon, self.width] {
+            return Err(DenoiserError::Trajectory {
+                got: dims.to_vec(),
+                horizon: self.horizon,
+                width: self.width,
+            });
+        }
+        let mut y = noise;
         for &t in scheduler.timesteps() {
             let steps = Tensor::<1>::from_floats(vec![t as f32; batch].as_slice(), &device);
             let eps = self.unet.forward(y.clone(), steps, cond.clone());

@@ -79,13 +79,18 @@ impl Method {
     pub fn required_keys(self) -> &'static [&'static str] {
         match self {
             Self::Cgp | Self::DpVt => &[
-                "state",
-                "target",
-                "tactile",
-                "agentview_image",
-                "wristview_image",
+                cgp_data::STATE,
+                cgp_data::TARGET,
+                cgp_data::TACTILE,
+                cgp_data::AGENTVIEW_IMAGE,
+                cgp_data::WRISTVIEW_IMAGE,
             ],
-            Self::DpVm => &["state", "target", "agentview_image", "wristview_image"],
+            Self::DpVm => &[
+                cgp_data::STATE,
+                cgp_data::TARGET,
+                cgp_data::AGENTVIEW_IMAGE,
+                cgp_data::WRISTVIEW_IMAGE,
+            ],
         }
     }
 }

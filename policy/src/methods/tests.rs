@@ -163,17 +163,24 @@ mod cgp {
         assert_eq!(y.dims(), [B, 16, 27 + 32]);
         let (states, latents) = net.split(y);
         assert_eq!((states.dims(), latents.dims()), ([B, 16, 27], [B, 16, 32]));
-        let (all, decoded) = net.map_horizon(states.clone(), latents.clone(), 0..16);
+        let (all, decoded) = net.map_horizon(states.clone(), latents.clone(), 0..16, 0..16);
         assert_eq!(all.dims(), [B, 16, 26], "Δ = [Δp, ω, Δθ]");
-        assert_eq!(decoded.expect("array").dims(), [B * 16, 748, 3]);
-        // the executed rows alone: the same targets as those rows of the whole horizon
-        let (executed, decoded) = net.map_horizon(states, latents, 1..9);
+        let decoded_all = decoded.expect("array");
+        assert_eq!(decoded_all.dims(), [B, 16, 748, 3]);
+        // the executed rows alone, decoding only them: the same targets and tactile as
+        // those rows of the whole horizon
+        let (executed, decoded) = net.map_horizon(states, latents, 1..9, 1..9);
         assert_eq!(executed.dims(), [B, 8, 26]);
-        assert_eq!(decoded.expect("array").dims(), [B * 16, 748, 3]);
+        let decoded = decoded.expect("array");
+        assert_eq!(decoded.dims(), [B, 8, 748, 3]);
         let want = all.slice([0..B, 1..9, 0..26]).into_data();
         executed
             .into_data()
             .assert_approx_eq::<f32>(&want, burn::tensor::Tolerance::absolute(1e-5));
+        decoded.into_data().assert_approx_eq::<f32>(
+            &decoded_all.slice([0..B, 1..9, 0..748, 0..3]).into_data(),
+            burn::tensor::Tolerance::absolute(1e-5),
+        );
     }
 
     #[test]
@@ -192,6 +199,7 @@ mod cgp {
             Tensor::zeros([1, 16, 23], &device),
             Tensor::zeros([1, 16, 80], &device),
             1..9,
+            0..16,
         );
         assert_eq!(targets.dims(), [1, 8, 22]);
         assert!(decoded.is_none());

@@ -19,7 +19,7 @@ use super::sampler::{Column, ReplayArray, ReplayData};
 use crate::mapping::MappingOutput;
 use crate::methods::cgp::TactileVae;
 use crate::normalizer::MinMaxNormalizer;
-use crate::residual::{residual_from, target_from};
+use crate::residual::residual_from;
 
 /// Frames encoded per forward pass.
 const CHUNK: usize = 128;
@@ -187,27 +187,6 @@ pub fn mapping_pairs(
         );
     }
     Ok((ReplayData::from_arrays(ends, arrays)?, norm))
-}
-
-/// The controller target from a (raw) state and the mapping's unnormalised output.
-///
-/// # Errors
-/// [`PrepareError::Shape`] for lengths that do not fit.
-pub fn target_of(
-    state: &[f32],
-    output: &[f32],
-    n_hand: usize,
-    mode: MappingOutput,
-) -> Result<Vec<f32>, PrepareError> {
-    match mode {
-        MappingOutput::Residual => {
-            target_from(state, output, n_hand).map_err(|e| PrepareError::Shape {
-                key: "mapping output".into(),
-                reason: e.to_string(),
-            })
-        }
-        MappingOutput::Absolute => Ok(output.to_vec()),
-    }
 }
 
 #[cfg(test)]

@@ -9,8 +9,9 @@ use std::sync::Arc;
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
-use super::rng::{SplitMix64, derive_seed};
 use super::sampler::{Column, ReplayData, SampleIndex, SamplerError, create_indices, val_mask};
+pub use crate::checkpoint::LoaderState;
+use crate::rng::{SplitMix64, derive_seed};
 
 /// Sampler settings (diffusion_policy's dataset + dataloader blocks).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -220,15 +221,6 @@ fn gather<T: Copy>(src: &[T], row: usize, rows: impl Iterator<Item = usize>) -> 
         out.extend_from_slice(&src[r * row..(r + 1) * row]);
     }
     out
-}
-
-/// Where a [`BatchLoader`] stands: saved in checkpoints.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct LoaderState {
-    /// The epoch being walked.
-    pub epoch: u64,
-    /// The next window position in that epoch's order.
-    pub position: usize,
 }
 
 /// Seeded shuffled epochs of batches; epoch `e`'s order depends only on `(seed, e)`.

@@ -9,26 +9,24 @@
 //! `device.seed(rng::derive_seed(seed, step))` before drawing the noise of `step`, so no
 //! backend RNG state has to be saved.
 
-pub mod checkpoint;
 pub mod derived;
 pub mod ema;
 pub mod loader;
 pub mod log;
-pub mod manager;
 pub mod prepare;
-pub mod rng;
 pub mod run;
 mod run_cgp;
 pub mod sampler;
 pub mod schedule;
 pub mod stage;
 
-pub use checkpoint::{Checkpoint, CheckpointError, CheckpointMeta, CheckpointWriter, TrainState};
+pub use crate::checkpoint::{
+    Checkpoint, CheckpointError, CheckpointManager, CheckpointMeta, CheckpointWriter, TrainState,
+};
+pub use crate::rng::{SplitMix64, derive_seed};
 pub use ema::{Ema, EmaConfig, EmaMismatch};
 pub use loader::{Batch, BatchArray, BatchLoader, LoaderState, SamplerConfig, SequenceSampler};
 pub use log::{LogError, LossLog, LossRecord, check_finite};
-pub use manager::CheckpointManager;
-pub use rng::{SplitMix64, derive_seed};
 pub use run::{StageSummary, TrainOptions, TrainSummary, train};
 pub use sampler::{
     Column, ReplayArray, ReplayData, SampleIndex, SamplerError, create_indices, val_mask,

@@ -20,19 +20,19 @@ use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 use cgp_data::Dataset;
 
-use super::checkpoint::{Checkpoint, CheckpointMeta};
 use super::ema::Ema;
 use super::loader::{Batch, BatchLoader, SamplerConfig, SequenceSampler};
-use super::manager::CheckpointManager;
 use super::prepare::{self, ImagePipeline, Normalizers, RawObs, RawTactile, TACTILE};
-use super::rng::{SplitMix64, derive_seed};
 use super::sampler::{Column, ReplayData};
 use super::stage::{Event, StageContext, StagePlan, StageResume, TrainError};
-use crate::diffusion::{NoiseScheduler, NoiseSchedulerConfig};
+use crate::checkpoint::CheckpointManager;
+use crate::checkpoint::{Checkpoint, CheckpointMeta};
+use crate::diffusion::NoiseScheduler;
 use crate::methods::Method;
 use crate::methods::build::{DataSpec, MethodModel, RunConfig};
 use crate::methods::denoiser::{Denoiser, DenoiserConfig, ObsBatch};
 use crate::profile::Profile;
+use crate::rng::{SplitMix64, derive_seed};
 
 /// What to train, from what, into where.
 #[derive(Debug, Clone)]
@@ -83,21 +83,6 @@ const TIMESTEP_STREAM: u64 = 0x7153_0000_0000_0002;
 const INIT_STREAM: u64 = 0x1417_0000_0000_0003;
 const LOADER_STREAM: u64 = 0x10AD_0000_0000_0004;
 
-/// The checkpoint meta of a run config.
-///
-/// # Errors
-/// [`TrainError::Model`] if the config does not serialise (a bug).
-pub fn meta_of(run: &RunConfig) -> Result<CheckpointMeta, TrainError> {
-    Ok(CheckpointMeta {
-        method: run.method.name().to_owned(),
-        profile: run.profile.name.clone(),
-        config: serde_json::to_value(run).map_err(|e| TrainError::Model {
-            stage: "config",
-            reason: e.to_string(),
-        })?,
-    })
-}
-
 fn io(path: &Path, source: std::io::Error) -> TrainError {
     TrainError::Io {
         path: path.to_owned(),
@@ -143,7 +128,7 @@ pub fn train(
     let dataset = Dataset::open(&options.data).map_err(prepare::PrepareError::from)?;
     let spec = prepare::data_spec(&dataset, options.method)?;
     let run = RunConfig::new(options.method, &options.profile, &spec)?;
-    let meta = meta_of(&run)?;
+    let meta = CheckpointMeta::of_run(&run)?;
     if !options.resume {
         write_run_files(&options.out, &run, false)?;
     }
@@ -195,7 +180,7 @@ pub fn train(
                 common,
                 config,
                 data,
-                "target",
+                prepare::TARGET,
                 plan,
                 resume_from.as_ref(),
                 &|w| Ok(w),
@@ -384,25 +369,12 @@ pub(crate) fn raw_obs<'a>(batch: &'a Batch, spec: &DataSpec) -> Result<RawObs<'a
     })
 }
 
-/// The image pipeline of a run.
-pub fn image_pipeline(run: &RunConfig) -> ImagePipeline {
-    ImagePipeline {
-        downsample: run.downsample(),
-        crop: run.crop_size(),
-    }
-}
-
 /// The run's noise scheduler.
 ///
 /// # Errors
 /// [`TrainError::Model`] for a bad schedule setting.
-pub fn scheduler(profile: &Profile) -> Result<NoiseScheduler, TrainError> {
-    NoiseScheduler::new(
-        NoiseSchedulerConfig::new()
-            .with_train_steps(profile.diffusion.train_timesteps)
-            .with_inference_steps(profile.diffusion.inference_steps),
-    )
-    .map_err(|e| TrainError::Model {
+pub(crate) fn scheduler(profile: &Profile) -> Result<NoiseScheduler, TrainError> {
+    profile.noise_scheduler().map_err(|e| TrainError::Model {
         stage: "diffusion",
         reason: e.to_string(),
     })
@@ -410,8 +382,8 @@ pub fn scheduler(profile: &Profile) -> Result<NoiseScheduler, TrainError> {
 
 /// Adds the earlier stages' frozen parts to a diffusion-stage checkpoint.
 pub(crate) type Frozen<'f> = dyn Fn(
-        super::checkpoint::CheckpointWriter,
-    ) -> Result<super::checkpoint::CheckpointWriter, super::checkpoint::CheckpointError>
+        crate::checkpoint::CheckpointWriter,
+    ) -> Result<crate::checkpoint::CheckpointWriter, crate::checkpoint::CheckpointError>
     + 'f;
 
 /// The diffusion stage: the denoiser over the trajectory `traj_key` of `data`.
@@ -468,7 +440,7 @@ pub(crate) fn train_denoiser(
         plan,
     )?;
     let schedule = scheduler(&common.run.profile)?;
-    let pipeline = image_pipeline(common.run);
+    let pipeline = ImagePipeline::of_run(common.run);
     let (seed, device, spec) = (ctx.seed, ctx.device.clone(), common.spec);
     let j = common.run.profile.diffusion.train_timesteps;
     let mut loss_fn = |m: &Denoiser, batch: &Batch, global: u64| -> Result<Tensor<1>, TrainError> {
@@ -485,7 +457,7 @@ pub(crate) fn train_denoiser(
     };
     let norms = common.norms;
     let save =
-        |w: super::checkpoint::CheckpointWriter, m: &Denoiser, ema: Option<&Ema<Denoiser>>| {
+        |w: crate::checkpoint::CheckpointWriter, m: &Denoiser, ema: Option<&Ema<Denoiser>>| {
             let mut w = frozen(w)?
                 .module("denoiser", m)?
                 .json("normalizers", norms)?;

@@ -9,7 +9,6 @@
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 
-use super::checkpoint::{Checkpoint, CheckpointWriter};
 use super::derived::{self, PairSource};
 use super::loader::Batch;
 use super::prepare::{self, Normalizers, STATE, TACTILE, TARGET};
@@ -18,6 +17,7 @@ use super::run::{
 };
 use super::sampler::{Column, ReplayArray, ReplayData};
 use super::stage::{StageContext, StagePlan, StageResume, TrainError, run_stage};
+use crate::checkpoint::{Checkpoint, CheckpointWriter};
 use crate::mapping::Mapping;
 use crate::methods::build::{DataSpec, RunConfig, TactileSpec};
 use crate::methods::cgp::{CgpConfig, TactileVae};

@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use cgp_data::{ArrayData, Dataset};
 use serde::{Deserialize, Serialize};
 
-use super::rng::{SplitMix64, derive_seed};
+use crate::rng::{SplitMix64, derive_seed};
 
 /// Errors of loading and sampling, naming the key or value at fault.
 #[derive(Debug, thiserror::Error)]

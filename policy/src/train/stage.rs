@@ -15,13 +15,13 @@ use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 
-use super::checkpoint::{CheckpointError, CheckpointMeta, CheckpointWriter, TrainState};
 use super::ema::Ema;
 use super::loader::{Batch, BatchLoader, LoaderState};
 use super::log::LossLog;
-use super::manager::CheckpointManager;
-use super::rng::derive_seed;
 use super::schedule::{LrDecay, OptimizerSettings, WarmupSchedule};
+use crate::checkpoint::CheckpointManager;
+use crate::checkpoint::{CheckpointError, CheckpointMeta, CheckpointWriter, TrainState};
+use crate::rng::derive_seed;
 
 /// What can stop training, named.
 #[derive(Debug, thiserror::Error)]
@@ -30,6 +30,9 @@ pub enum TrainError {
     /// Data preparation failed (a missing key is named).
     #[error(transparent)]
     Prepare(#[from] super::prepare::PrepareError),
+    /// Observations could not be preprocessed.
+    #[error(transparent)]
+    Preprocess(#[from] crate::preprocess::PreprocessError),
     /// Sampling failed.
     #[error(transparent)]
     Sampler(#[from] super::sampler::SamplerError),

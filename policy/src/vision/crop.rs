@@ -51,7 +51,7 @@ pub enum CropError {
 
 /// The generator of crop offsets: the training code's SplitMix64 (small, seedable, and its
 /// state is one `u64`, saved with a checkpoint to resume the same crop sequence).
-pub type CropRng = crate::train::SplitMix64;
+pub type CropRng = crate::rng::SplitMix64;
 
 /// Where the crops go.
 #[derive(Debug)]

@@ -1,4 +1,4 @@
-//! Training checkpoints: one directory per step, written atomically, the last K kept.
+//! Checkpoints of training runs (read by inference, written by training): one directory per step, written atomically, the last K kept.
 //!
 //! ```text
 //! RUN/checkpoints/step_000001000/
@@ -34,7 +34,11 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use super::loader::LoaderState;
+use crate::methods::build::RunConfig;
+
+pub mod manager;
+
+pub use manager::CheckpointManager;
 
 /// Version of the checkpoint layout.
 pub const CHECKPOINT_FORMAT: u32 = 1;
@@ -89,6 +93,32 @@ pub struct CheckpointMeta {
     pub profile: String,
     /// The full config (profile sizes, data dims, ...), compared field by field.
     pub config: Value,
+}
+
+impl CheckpointMeta {
+    /// The meta of a run: its method, profile name and the whole [`RunConfig`].
+    ///
+    /// # Errors
+    /// [`CheckpointError::Corrupt`] if the config does not serialise (a bug).
+    pub fn of_run(run: &RunConfig) -> Result<Self, CheckpointError> {
+        Ok(Self {
+            method: run.method.name().to_owned(),
+            profile: run.profile.name.clone(),
+            config: serde_json::to_value(run).map_err(|e| CheckpointError::Corrupt {
+                path: PathBuf::from(META),
+                reason: format!("the run config does not serialise: {e}"),
+            })?,
+        })
+    }
+}
+
+/// Where a training batch loader stands: saved in checkpoints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct LoaderState {
+    /// The epoch being walked.
+    pub epoch: u64,
+    /// The next window position in that epoch's order.
+    pub position: usize,
 }
 
 /// The training position to resume from.

@@ -1,6 +1,8 @@
 //! A tiny seeded, portable random-number generator (SplitMix64) whose whole state is one
 //! `u64`, so the sampler's epoch order and the split are reproducible on every platform and
-//! its state is trivially saved in a checkpoint for bit-exact resume.
+//! its state is trivially saved in a checkpoint for bit-exact resume. It also draws the
+//! DDIM starting noise of every replanning on the host ([`SplitMix64::standard_normal`]),
+//! so a plan's noise depends on its own seed only, not on a device RNG shared by a batch.
 
 use serde::{Deserialize, Serialize};
 
@@ -42,6 +44,27 @@ impl SplitMix64 {
         ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
     }
 
+    /// A uniform `f64` in [0, 1) from the top 53 bits.
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// `n` independent standard normal samples (Box–Muller on pairs of uniforms), as
+    /// `f32`. The same seed gives the same values on every platform.
+    pub fn standard_normal(&mut self, n: usize) -> Vec<f32> {
+        let mut out = Vec::with_capacity(n + 1);
+        while out.len() < n {
+            // 1 − u lies in (0, 1], so the logarithm is finite.
+            let (u1, u2) = (1.0 - self.next_f64(), self.next_f64());
+            let r = (-2.0 * u1.ln()).sqrt();
+            let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+            out.push((r * c) as f32);
+            out.push((r * s) as f32);
+        }
+        out.truncate(n);
+        out
+    }
+
     /// Fisher–Yates shuffle of `items`.
     pub fn shuffle<T>(&mut self, items: &mut [T]) {
         for i in (1..items.len()).rev() {
@@ -76,5 +99,24 @@ mod tests {
         assert_eq!(sorted, (0..100).collect::<Vec<_>>());
         assert_ne!(derive_seed(1, 0), derive_seed(1, 1));
         assert!((0..1000).all(|_| a.below(3) < 3));
+    }
+
+    #[test]
+    fn normal_samples_have_unit_moments_and_repeat() {
+        let x = SplitMix64::new(3).standard_normal(20_001);
+        assert_eq!(x.len(), 20_001);
+        assert_eq!(x, SplitMix64::new(3).standard_normal(20_001));
+        let n = x.len() as f64;
+        let mean = x.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
+        let var = x
+            .iter()
+            .map(|&v| (f64::from(v) - mean).powi(2))
+            .sum::<f64>()
+            / n;
+        assert!(
+            mean.abs() < 0.03 && (var - 1.0).abs() < 0.05,
+            "{mean} {var}"
+        );
+        assert!(x.iter().all(|v| v.is_finite()));
     }
 }

@@ -5,7 +5,7 @@ use std::fs::{self, File};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use super::checkpoint::{Checkpoint, CheckpointError, CheckpointMeta, CheckpointWriter};
+use super::{Checkpoint, CheckpointError, CheckpointMeta, CheckpointWriter};
 
 const PREFIX: &str = "step_";
 const TMP: &str = ".tmp-";
