@@ -15,6 +15,8 @@ use cgp_env::robot::ROBOTS;
 use clap::{Args, Subcommand};
 use serde::Serialize;
 
+use crate::stats::median;
+
 /// Arguments of `cgp bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -142,10 +144,4 @@ fn one_repeat(env: &mut RobotSim, steps: usize) -> anyhow::Result<(f64, f64)> {
     }
     let bare = start.elapsed().as_secs_f64() / steps as f64;
     Ok((controlled, bare))
-}
-
-/// The median (upper middle) of `values`.
-pub(crate) fn median(values: &mut [f64]) -> f64 {
-    values.sort_by(f64::total_cmp);
-    values[values.len() / 2]
 }

@@ -23,6 +23,8 @@ use cgp_policy::profile::Profile;
 use cgp_policy::rng::SplitMix64;
 use cgp_policy::trained::TrainedPolicy;
 use clap::Args;
+
+use crate::stats::median;
 use serde::{Deserialize, Serialize};
 
 /// Arguments of `cgp bench policy`.
@@ -113,11 +115,6 @@ fn raw_obs(spec: &DataSpec, batch: usize, frames: usize, seed: u64) -> RawObs<'s
     }
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-}
-
 fn peak_rss_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
@@ -151,7 +148,7 @@ fn latency(
         total.push(timing.total_secs * 1e3);
         denoise.push(timing.denoise_secs * 1e3);
     }
-    Ok((median(total), median(denoise)))
+    Ok((median(&mut total), median(&mut denoise)))
 }
 
 fn train_step_ms(
@@ -192,7 +189,7 @@ fn train_step_ms(
             times.push(start.elapsed().as_secs_f64() * 1e3);
         }
     }
-    Ok(Some(median(times)))
+    Ok(Some(median(&mut times)))
 }
 
 fn measure(

@@ -16,7 +16,7 @@ use cgp_env::tactile::{Digit360Array, Digit360Config, TaxelArray};
 use clap::Args;
 use serde_json::json;
 
-use crate::bench::median;
+use crate::stats::median;
 
 /// Arguments of `cgp bench sensors`.
 #[derive(Debug, Args)]

@@ -4,7 +4,7 @@
 //! takes it, and attempts are committed strictly in attempt order: the dataset holds the
 //! first N successful attempts, so it is byte-for-byte the same for any `--workers`.
 //! Each worker owns its own simulation and renderer (offscreen GL contexts are
-//! per-thread), so workers are plain threads pulling attempt indices from a counter.
+//! per-thread); the threads are [`crate::pool`]'s.
 //!
 //! **Resume.** Episodes are appended atomically (see cgp-data). `--resume` reopens the
 //! dataset, checks it was collected with the same task, seed and camera size, and
@@ -13,8 +13,6 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
@@ -23,7 +21,8 @@ use cgp_tasks::{EpisodeRecord, TaskEnv, TaskEnvOptions, episode_seed, rollout_de
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::dataset_io::{self, CollectMeta};
+use crate::dataset_io::{self, CollectMeta, CollectReport};
+use crate::pool::{self, Flow};
 
 /// Arguments of `cgp collect`.
 #[derive(Debug, Clone, Args)]
@@ -61,7 +60,7 @@ pub struct CollectArgs {
 }
 
 /// The result of one attempt, sent from a worker.
-type AttemptResult = (u64, anyhow::Result<EpisodeRecord>);
+type AttemptResult = anyhow::Result<EpisodeRecord>;
 
 /// Runs the collection.
 ///
@@ -162,29 +161,6 @@ fn progress_bar(args: &CollectArgs, episodes: usize, done: usize) -> ProgressBar
     bar
 }
 
-/// Attempt statistics of a collection (over the attempts up to the last commit).
-#[derive(Debug, Clone, Default, serde::Serialize)]
-pub struct CollectReport {
-    /// Attempts run from the start of the collection (all processes), up to and
-    /// including the one that gave the last demo.
-    pub attempts: u64,
-    /// Successful attempts, i.e. demos.
-    pub successes: u64,
-    /// Failure kinds of the attempts this process judged (sorted by kind).
-    pub failure_kinds: BTreeMap<String, u64>,
-}
-
-impl CollectReport {
-    /// successes / attempts.
-    pub fn success_rate(&self) -> f64 {
-        if self.attempts == 0 {
-            0.0
-        } else {
-            self.successes as f64 / self.attempts as f64
-        }
-    }
-}
-
 #[allow(clippy::too_many_arguments)]
 fn drive(
     args: &CollectArgs,
@@ -196,44 +172,26 @@ fn drive(
     max_attempts: u64,
     bar: &ProgressBar,
 ) -> anyhow::Result<CollectReport> {
-    let next = AtomicU64::new(start_attempt);
-    let stop = AtomicBool::new(false);
-    let (tx, rx) = mpsc::channel::<AttemptResult>();
     let mut report = CollectReport {
         attempts: start_attempt,
         successes: sink.num_episodes() as u64,
         failure_kinds: BTreeMap::new(),
     };
-    std::thread::scope(|scope| -> anyhow::Result<()> {
-        for _ in 0..workers {
-            let tx = tx.clone();
-            let (next, stop) = (&next, &stop);
-            scope.spawn(move || worker(args, meta, next, stop, max_attempts, &tx));
-        }
-        drop(tx);
-        let mut pending: BTreeMap<u64, anyhow::Result<EpisodeRecord>> = BTreeMap::new();
-        let mut expected = start_attempt;
-        for (attempt, result) in &rx {
-            pending.insert(attempt, result);
-            while let Some(result) = pending.remove(&expected) {
-                let record = result.with_context(|| format!("attempt {expected}"));
-                let record = match record {
-                    Ok(r) => r,
-                    Err(e) => {
-                        stop.store(true, Ordering::SeqCst);
-                        return Err(e);
-                    }
-                };
-                commit(sink, &mut report, expected, record, bar, args.quiet)?;
-                expected += 1;
-                if sink.num_episodes() >= episodes {
-                    stop.store(true, Ordering::SeqCst);
-                    return Ok(());
-                }
-            }
-        }
-        Ok(())
-    })?;
+    pool::run::<anyhow::Result<EpisodeRecord>, ()>(
+        workers,
+        (start_attempt..max_attempts).collect(),
+        |link| worker(args, meta, link),
+        |_| Ok(()),
+        |attempt, result| {
+            let record = result.with_context(|| format!("attempt {attempt}"))?;
+            commit(sink, &mut report, attempt, record, bar, args.quiet)?;
+            Ok(if sink.num_episodes() >= episodes {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            })
+        },
+    )?;
     Ok(report)
 }
 
@@ -268,14 +226,7 @@ fn commit(
     Ok(())
 }
 
-fn worker(
-    args: &CollectArgs,
-    meta: &CollectMeta,
-    next: &AtomicU64,
-    stop: &AtomicBool,
-    max_attempts: u64,
-    tx: &mpsc::Sender<AttemptResult>,
-) {
+fn worker(args: &CollectArgs, meta: &CollectMeta, link: &pool::Link<'_, AttemptResult, ()>) {
     let options = TaskEnvOptions {
         camera: Some(meta.camera),
         control: None,
@@ -283,19 +234,16 @@ fn worker(
     let mut env = match TaskEnv::new(&args.task, &options) {
         Ok(env) => env,
         Err(e) => {
-            let attempt = next.fetch_add(1, Ordering::SeqCst);
-            let _ = tx.send((attempt, Err(e.into())));
+            if let Some(job) = link.next_job() {
+                link.done(job, Err(e.into()));
+            }
             return;
         }
     };
-    while !stop.load(Ordering::SeqCst) {
-        let attempt = next.fetch_add(1, Ordering::SeqCst);
-        if attempt >= max_attempts {
-            return;
-        }
-        let seed = episode_seed(args.seed, attempt);
+    while let Some(job) = link.next_job() {
+        let seed = episode_seed(args.seed, job.index);
         let result = rollout_demo(&mut env, seed, true).map_err(anyhow::Error::from);
-        if tx.send((attempt, result)).is_err() {
+        if !link.done(job, result) {
             return;
         }
     }

@@ -9,6 +9,7 @@
 //! (s since the episode start); `meta/episode_ends` i64 [E], `meta/episode_seed` u64 [E],
 //! `meta/attempt_index` i64 [E].
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, bail};
@@ -16,8 +17,6 @@ use cgp_data::{ArrayData, ArraySpec, DType, Dataset, DatasetSchema, DatasetWrite
 use cgp_env::observation::{CAMERAS, CameraConfig};
 use cgp_tasks::{EpisodeRecord, TactileColumn, TaskEnv};
 use serde_json::{Value, json};
-
-use crate::collect::CollectReport;
 
 /// Everything that identifies a collection: what goes in the root attributes.
 #[derive(Debug, Clone)]
@@ -46,23 +45,23 @@ impl CollectMeta {
             cgp_env::robot::TactileKind::Digit360 => DType::U8,
         };
         let mut data = vec![
-            ArraySpec::new("state", DType::F32, &[robot.state_layout().dim()])
+            ArraySpec::new(cgp_data::STATE, DType::F32, &[robot.state_layout().dim()])
                 .with_chunk_steps(512),
-            ArraySpec::new("target", DType::F32, &[robot.target_layout().dim()])
+            ArraySpec::new(cgp_data::TARGET, DType::F32, &[robot.target_layout().dim()])
                 .with_chunk_steps(512),
-            ArraySpec::new("time", DType::F64, &[]).with_chunk_steps(512),
-            ArraySpec::new("tactile", tactile, robot.tactile_shape).with_chunk_steps(32),
+            ArraySpec::new(cgp_data::TIME, DType::F64, &[]).with_chunk_steps(512),
+            ArraySpec::new(cgp_data::TACTILE, tactile, robot.tactile_shape).with_chunk_steps(32),
         ];
         for name in CAMERAS {
             data.push(
-                ArraySpec::new(&format!("{name}_image"), DType::U8, &image).with_chunk_steps(16),
+                ArraySpec::new(&cgp_data::camera_key(name), DType::U8, &image).with_chunk_steps(16),
             );
         }
         let schema = DatasetSchema {
             data,
             meta: vec![
-                ArraySpec::new("episode_seed", DType::U64, &[]),
-                ArraySpec::new("attempt_index", DType::I64, &[]),
+                ArraySpec::new(cgp_data::EPISODE_SEED, DType::U64, &[]),
+                ArraySpec::new(cgp_data::ATTEMPT_INDEX, DType::I64, &[]),
             ],
         };
         let attrs = json!({
@@ -102,6 +101,29 @@ fn layout_json(layout: &cgp_env::spaces::Layout) -> Value {
             .map(|f| json!({ "name": f.name, "start": f.range.start, "end": f.range.end }))
             .collect(),
     )
+}
+
+/// Attempt statistics of a collection (over the attempts up to the last commit).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct CollectReport {
+    /// Attempts run from the start of the collection (all processes), up to and
+    /// including the one that gave the last demo.
+    pub attempts: u64,
+    /// Successful attempts, i.e. demos.
+    pub successes: u64,
+    /// Failure kinds of the attempts this process judged (sorted by kind).
+    pub failure_kinds: BTreeMap<String, u64>,
+}
+
+impl CollectReport {
+    /// successes / attempts.
+    pub fn success_rate(&self) -> f64 {
+        if self.attempts == 0 {
+            0.0
+        } else {
+            self.successes as f64 / self.attempts as f64
+        }
+    }
 }
 
 /// Where a collection's episodes go.
@@ -151,7 +173,7 @@ impl Sink {
                 );
             }
         }
-        let attempts = existing.read_meta("attempt_index")?;
+        let attempts = existing.read_meta(cgp_data::ATTEMPT_INDEX)?;
         let next_attempt = attempts
             .as_i64()
             .and_then(|a| a.last().copied())
@@ -217,20 +239,23 @@ pub fn to_episode(attempt: u64, record: &EpisodeRecord) -> anyhow::Result<Episod
     };
     let t0 = record.time_secs.first().copied().unwrap_or(0.0);
     let mut episode = Episode::new(record.steps)
-        .with_data("state", ArrayData::F32(record.state.clone()))
-        .with_data("target", ArrayData::F32(record.target.clone()))
+        .with_data(cgp_data::STATE, ArrayData::F32(record.state.clone()))
+        .with_data(cgp_data::TARGET, ArrayData::F32(record.target.clone()))
         .with_data(
-            "time",
+            cgp_data::TIME,
             ArrayData::F64(record.time_secs.iter().map(|t| t - t0).collect()),
         )
-        .with_data("tactile", tactile)
-        .with_meta("episode_seed", ArrayData::U64(vec![record.episode_seed]))
+        .with_data(cgp_data::TACTILE, tactile)
         .with_meta(
-            "attempt_index",
+            cgp_data::EPISODE_SEED,
+            ArrayData::U64(vec![record.episode_seed]),
+        )
+        .with_meta(
+            cgp_data::ATTEMPT_INDEX,
             ArrayData::I64(vec![i64::try_from(attempt)?]),
         );
     for (name, images) in CAMERAS.iter().zip(&record.images) {
-        episode = episode.with_data(&format!("{name}_image"), ArrayData::U8(images.clone()));
+        episode = episode.with_data(&cgp_data::camera_key(name), ArrayData::U8(images.clone()));
     }
     Ok(episode)
 }

@@ -16,10 +16,11 @@ use cgp_data::Dataset;
 use cgp_env::RobotSim;
 use cgp_env::observation::CAMERAS;
 use cgp_env::robot::{RobotSpec, robot_spec};
-use cgp_env::rotation::{quat_from_wxyz, rotation_from_rot6d};
+use cgp_env::rotation::quat_from_wxyz;
+use cgp_env::spaces::StateView;
 use cgp_env::tactile::TaxelArray;
 use clap::Args;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, Vector3};
 use rerun::RecordingStream;
 
 use crate::viz;
@@ -109,8 +110,13 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn read_columns(ds: &Dataset, range: Range<usize>) -> anyhow::Result<Columns> {
-    let mut keys = vec!["state", "target", "time", "tactile"];
-    let image_keys: Vec<String> = CAMERAS.iter().map(|c| format!("{c}_image")).collect();
+    let mut keys = vec![
+        cgp_data::STATE,
+        cgp_data::TARGET,
+        cgp_data::TIME,
+        cgp_data::TACTILE,
+    ];
+    let image_keys: Vec<String> = CAMERAS.iter().map(|c| cgp_data::camera_key(c)).collect();
     keys.extend(image_keys.iter().map(String::as_str));
     ds.require(&keys)?;
     let f32s = |key: &str| -> anyhow::Result<Vec<f32>> {
@@ -137,16 +143,16 @@ fn read_columns(ds: &Dataset, range: Range<usize>) -> anyhow::Result<Columns> {
         );
     }
     let time = ds
-        .read_rows("time", range.clone())?
+        .read_rows(cgp_data::TIME, range.clone())?
         .as_f64()
         .map(<[f64]>::to_vec)
         .context("data/time is not float64")?;
     Ok(Columns {
         steps: range.len(),
-        state: f32s("state")?,
-        target: f32s("target")?,
+        state: f32s(cgp_data::STATE)?,
+        target: f32s(cgp_data::TARGET)?,
         time,
-        tactile: ds.read_rows("tactile", range)?,
+        tactile: ds.read_rows(cgp_data::TACTILE, range)?,
         images,
         height,
         width,
@@ -174,17 +180,16 @@ impl TaxelHand {
     /// Taxel positions and world forces at step `t`.
     fn place(
         &mut self,
-        state: &[f64],
+        state: StateView<'_>,
         forces: &[f32],
     ) -> anyhow::Result<(Vec<Vector3<f64>>, Vec<Vector3<f64>>)> {
         let arm = self.env.robot().home_arm().to_vec();
-        self.env.set_joint_positions(&arm, &state[7..])?;
+        self.env.set_joint_positions(&arm, state.hand_qpos)?;
         let (p0, q0) = self.env.robot().ee_pose(self.env.sim());
         let scratch = Isometry3::from_parts(Translation3::from(p0), q0);
-        let wxyz = [state[3], state[4], state[5], state[6]];
         let stored = Isometry3::from_parts(
-            Translation3::new(state[0], state[1], state[2]),
-            quat_from_wxyz(&wxyz),
+            Translation3::from(Vector3::from(state.ee_pos)),
+            quat_from_wxyz(&state.ee_quat_wxyz),
         );
         let world_from_scratch = stored * scratch.inverse();
         let frames = self.array.layout().world_frames(self.env.sim());
@@ -207,7 +212,8 @@ fn log_step(
     hand: Option<&mut TaxelHand>,
 ) -> anyhow::Result<()> {
     viz::set_time(rec, cols.time[t]);
-    let (sd, ad) = (robot.state_layout().dim(), robot.target_layout().dim());
+    let (sl, tl) = (robot.state_layout(), robot.target_layout());
+    let (sd, ad) = (sl.dim(), tl.dim());
     let state: Vec<f64> = cols.state[t * sd..(t + 1) * sd]
         .iter()
         .map(|&v| f64::from(v))
@@ -230,7 +236,10 @@ fn log_step(
         (cgp_data::ArrayData::F32(all), Some(hand)) => {
             let per = all.len() / cols.steps.max(1);
             let forces = &all[t * per..(t + 1) * per];
-            let (points, world) = hand.place(&state, forces)?;
+            let view = sl
+                .state_view(&state)
+                .context("a stored state does not fit the robot's layout")?;
+            let (points, world) = hand.place(view, forces)?;
             viz::log_taxel_forces(rec, &points, &world)?;
             let normal: Vec<f32> = forces.chunks_exact(3).map(|u| u[0]).collect();
             rec.log("tactile/normal_force_n", &rerun::BarChart::new(normal))?;
@@ -241,58 +250,11 @@ fn log_step(
         }
         _ => {}
     }
-    viz::log_vector(rec, "state", &robot.state_layout(), &state)?;
-    viz::log_vector(rec, "target", &robot.target_layout(), &target)?;
-    log_comparison(rec, robot, &state, &target)
-}
-
-fn log_comparison(
-    rec: &RecordingStream,
-    robot: &'static RobotSpec,
-    state: &[f64],
-    target: &[f64],
-) -> anyhow::Result<()> {
-    for (i, axis) in ["x", "y", "z"].iter().enumerate() {
-        rec.log(
-            format!("compare/ee_pos/{axis}/actual"),
-            &rerun::Scalars::single(state[i]),
-        )?;
-        rec.log(
-            format!("compare/ee_pos/{axis}/target"),
-            &rerun::Scalars::single(target[i]),
-        )?;
+    viz::log_vector(rec, "state", &sl, &state)?;
+    viz::log_vector(rec, "target", &tl, &target)?;
+    match (sl.state_view(&state), tl.target_view(&target)) {
+        (Some(x), Some(a)) => viz::log_target_vs_state(rec, robot.hand_joints, x, a)?,
+        _ => bail!("a stored state or target does not fit the robot's layout"),
     }
-    for (j, name) in robot.hand_joints.iter().enumerate() {
-        rec.log(
-            format!("compare/hand/{name}/actual"),
-            &rerun::Scalars::single(state[7 + j]),
-        )?;
-        rec.log(
-            format!("compare/hand/{name}/target"),
-            &rerun::Scalars::single(target[9 + j]),
-        )?;
-    }
-    let r6: [f64; 6] = std::array::from_fn(|i| target[3 + i]);
-    if let Ok(r) = rotation_from_rot6d(&r6) {
-        let actual = quat_from_wxyz(&[state[3], state[4], state[5], state[6]]);
-        let err = UnitQuaternion::from_rotation_matrix(&r).angle_to(&actual);
-        rec.log(
-            "compare/ee_rot_err_deg",
-            &rerun::Scalars::single(err.to_degrees()),
-        )?;
-    }
-    let pt = |v: &[f64]| [v[0] as f32, v[1] as f32, v[2] as f32];
-    rec.log(
-        "world/ee/actual",
-        &rerun::Points3D::new([pt(state)])
-            .with_radii([0.006_f32])
-            .with_colors([rerun::Color::from_rgb(40, 200, 80)]),
-    )?;
-    rec.log(
-        "world/ee/target",
-        &rerun::Points3D::new([pt(target)])
-            .with_radii([0.006_f32])
-            .with_colors([rerun::Color::from_rgb(230, 160, 30)]),
-    )?;
     Ok(())
 }

@@ -9,15 +9,85 @@
 
 use cgp_env::Sim;
 use cgp_env::observation::{CAMERAS, CameraConfig, Observation, Tactile};
-use cgp_env::spaces::Layout;
+use cgp_env::rotation::{quat_from_wxyz, rotation_from_rot6d};
+use cgp_env::spaces::{Layout, StateView, TargetView};
 use cgp_env::tactile::{DIGIT360_FINGERS, TaxelArray};
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use rerun::RecordingStream;
 
 /// Force at which the taxel colour map saturates, N.
 const FULL_SCALE_N: f64 = 1.0;
 /// Length of a 1 N force arrow, m.
 const ARROW_M_PER_N: f64 = 0.02;
+
+/// Logs target a_t against state x_t: each end-effector axis and hand joint as an
+/// `actual` / `target` scalar pair under `compare/`, the rotation gap in degrees, and both
+/// end-effector positions as points under `world/ee/`.
+///
+/// # Errors
+/// When the recording stream fails.
+pub fn log_target_vs_state(
+    rec: &RecordingStream,
+    hand_joints: &[&str],
+    state: StateView<'_>,
+    target: TargetView<'_>,
+) -> rerun::RecordingStreamResult<()> {
+    for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+        rec.log(
+            format!("compare/ee_pos/{axis}/actual"),
+            &rerun::Scalars::single(state.ee_pos[i]),
+        )?;
+        rec.log(
+            format!("compare/ee_pos/{axis}/target"),
+            &rerun::Scalars::single(target.ee_pos[i]),
+        )?;
+    }
+    for ((name, x), a) in hand_joints
+        .iter()
+        .zip(state.hand_qpos)
+        .zip(target.hand_qpos)
+    {
+        rec.log(
+            format!("compare/hand/{name}/actual"),
+            &rerun::Scalars::single(*x),
+        )?;
+        rec.log(
+            format!("compare/hand/{name}/target"),
+            &rerun::Scalars::single(*a),
+        )?;
+    }
+    if let Ok(r) = rotation_from_rot6d(&target.ee_rot6d) {
+        let actual = quat_from_wxyz(&state.ee_quat_wxyz);
+        let err = UnitQuaternion::from_rotation_matrix(&r).angle_to(&actual);
+        rec.log(
+            "compare/ee_rot_err_deg",
+            &rerun::Scalars::single(err.to_degrees()),
+        )?;
+    }
+    let pt = |v: [f64; 3]| [v[0] as f32, v[1] as f32, v[2] as f32];
+    rec.log(
+        "world/ee/actual",
+        &rerun::Points3D::new([pt(state.ee_pos)])
+            .with_radii([0.006_f32])
+            .with_colors([color(ACTUAL_RGB)]),
+    )?;
+    rec.log(
+        "world/ee/target",
+        &rerun::Points3D::new([pt(target.ee_pos)])
+            .with_radii([0.006_f32])
+            .with_colors([color(TARGET_RGB)]),
+    )
+}
+
+/// Colour of actual (measured) quantities, RGB.
+pub const ACTUAL_RGB: [u8; 3] = [40, 200, 80];
+/// Colour of targets and predictions, RGB.
+pub const TARGET_RGB: [u8; 3] = [230, 160, 30];
+
+/// An RGB triple as a rerun colour.
+pub fn color([r, g, b]: [u8; 3]) -> rerun::Color {
+    rerun::Color::from_rgb(r, g, b)
+}
 
 /// Sets the `sim_time` timeline.
 pub fn set_time(rec: &RecordingStream, time_secs: f64) {

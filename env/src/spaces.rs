@@ -104,6 +104,58 @@ impl Layout {
     }
 }
 
+/// A state vector x_t read through its layout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateView<'a> {
+    /// End-effector position, m, world.
+    pub ee_pos: [f64; 3],
+    /// End-effector orientation, wxyz.
+    pub ee_quat_wxyz: [f64; 4],
+    /// Hand joints, rad.
+    pub hand_qpos: &'a [f64],
+}
+
+/// A controller target a_t read through its layout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetView<'a> {
+    /// End-effector position, m, world.
+    pub ee_pos: [f64; 3],
+    /// End-effector orientation, rot6D (first two columns of world_from_ee).
+    pub ee_rot6d: [f64; 6],
+    /// Hand joint targets, rad.
+    pub hand_qpos: &'a [f64],
+}
+
+fn fixed<const N: usize>(v: &[f64], range: Range<usize>) -> Option<[f64; N]> {
+    v.get(range)?.try_into().ok()
+}
+
+impl Layout {
+    /// `x` read as a state of this layout; `None` if it is not one (wrong length or fields).
+    pub fn state_view<'a>(&self, x: &'a [f64]) -> Option<StateView<'a>> {
+        if x.len() != self.dim() {
+            return None;
+        }
+        Some(StateView {
+            ee_pos: fixed(x, self.range(names::EE_POS)?)?,
+            ee_quat_wxyz: fixed(x, self.range(names::EE_QUAT)?)?,
+            hand_qpos: x.get(self.range(names::HAND_QPOS)?)?,
+        })
+    }
+
+    /// `a` read as a target of this layout; `None` if it is not one.
+    pub fn target_view<'a>(&self, a: &'a [f64]) -> Option<TargetView<'a>> {
+        if a.len() != self.dim() {
+            return None;
+        }
+        Some(TargetView {
+            ee_pos: fixed(a, self.range(names::EE_POS)?)?,
+            ee_rot6d: fixed(a, self.range(names::EE_ROT6D)?)?,
+            hand_qpos: a.get(self.range(names::HAND_QPOS)?)?,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -121,5 +173,16 @@ mod tests {
         assert_eq!(target.range("gripper"), None);
         assert_eq!(target.slice_of("gripper"), 25..25);
         assert_eq!(Layout::state(20).slice_of(names::EE_QUAT), 3..7);
+        let x: Vec<f64> = (0..23).map(f64::from).collect();
+        let v = Layout::state(16).state_view(&x).expect("a state");
+        assert_eq!(
+            (v.ee_pos[2], v.ee_quat_wxyz[0], v.hand_qpos[0]),
+            (2.0, 3.0, 7.0)
+        );
+        assert!(Layout::state(16).state_view(&x[1..]).is_none());
+        assert!(Layout::state(16).target_view(&x).is_none(), "23 is not 25");
+        let a: Vec<f64> = (0..25).map(f64::from).collect();
+        let t = Layout::target(16).target_view(&a).expect("a target");
+        assert_eq!((t.ee_rot6d[5], t.hand_qpos.len()), (8.0, 16));
     }
 }
