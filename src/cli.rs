@@ -4,7 +4,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use crate::{bench, collect, demo, doctor, record, replay, robots, sensors, tasks_cmd, train_cmd};
+use crate::{
+    bench, collect, demo, doctor, eval_cmd, record, replay, robots, sensors, tasks_cmd, train_cmd,
+};
 
 /// cgp: Contact-Grounded Policy in MuJoCo, headless.
 #[derive(Debug, Parser)]
@@ -36,6 +38,11 @@ pub enum Command {
     Record(record::RecordArgs),
     /// Train a policy (cgp, dp-vt, dp-vm) on a collected dataset.
     Train(train_cmd::TrainArgs),
+    /// Roll trained policies out in the task, in parallel: success rates and
+    /// contact-grounding metrics, deterministic, resumable and shardable.
+    Eval(eval_cmd::EvalArgs),
+    /// Merge the shard folders of one eval into one (equal to an unsharded run).
+    Merge(eval_cmd::MergeArgs),
     /// Run a benchmark and print the measured figures.
     Bench(bench::BenchArgs),
 }
@@ -53,6 +60,8 @@ pub fn main() -> ExitCode {
         Command::Replay(args) => replay::run(&args),
         Command::Record(args) => record::run(&args),
         Command::Train(args) => train_cmd::run(&args),
+        Command::Eval(args) => eval_cmd::run(&args),
+        Command::Merge(args) => eval_cmd::merge(&args),
         Command::Bench(args) => bench::run(&args),
     };
     match result {

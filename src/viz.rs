@@ -122,13 +122,26 @@ pub fn log_taxel_forces(
     points_world: &[Vector3<f64>],
     forces_world: &[Vector3<f64>],
 ) -> rerun::RecordingStreamResult<()> {
+    log_taxel_forces_at(rec, "world/hand", points_world, forces_world)
+}
+
+/// [`log_taxel_forces`] under `root` (`<root>/taxels`, `<root>/taxel_forces`).
+///
+/// # Errors
+/// When the recording stream fails.
+pub fn log_taxel_forces_at(
+    rec: &RecordingStream,
+    root: &str,
+    points_world: &[Vector3<f64>],
+    forces_world: &[Vector3<f64>],
+) -> rerun::RecordingStreamResult<()> {
     let points: Vec<[f32; 3]> = points_world
         .iter()
         .map(|p| p.cast::<f32>().into())
         .collect();
     let colors: Vec<rerun::Color> = forces_world.iter().map(|f| force_color(f.norm())).collect();
     rec.log(
-        "world/hand/taxels",
+        format!("{root}/taxels"),
         &rerun::Points3D::new(points)
             .with_colors(colors)
             .with_radii([0.0012_f32]),
@@ -145,7 +158,7 @@ pub fn log_taxel_forces(
         })
         .unzip();
     rec.log(
-        "world/hand/taxel_forces",
+        format!("{root}/taxel_forces"),
         &rerun::Arrows3D::from_vectors(vectors).with_origins(origins),
     )
 }
@@ -240,11 +253,23 @@ pub fn log_observation(
 /// # Errors
 /// When the recording stream fails.
 pub fn log_digit360(rec: &RecordingStream, images: &[u8]) -> rerun::RecordingStreamResult<()> {
+    log_digit360_at(rec, "tactile/digit360", images)
+}
+
+/// [`log_digit360`] under `root` (`<root>/<finger>`).
+///
+/// # Errors
+/// When the recording stream fails.
+pub fn log_digit360_at(
+    rec: &RecordingStream,
+    root: &str,
+    images: &[u8],
+) -> rerun::RecordingStreamResult<()> {
     let per = images.len() / DIGIT360_FINGERS.len();
     let side = ((per / 3) as f64).sqrt().round() as u32;
     for (finger, image) in DIGIT360_FINGERS.iter().zip(images.chunks_exact(per.max(1))) {
         rec.log(
-            format!("tactile/digit360/{finger}"),
+            format!("{root}/{finger}"),
             &rerun::Image::from_rgb24(image.to_vec(), [side, side]),
         )?;
     }

@@ -20,6 +20,7 @@ pub mod robot;
 pub mod robot_sim;
 pub mod rotation;
 pub mod sim;
+pub mod skeleton;
 pub mod spaces;
 pub mod tactile;
 

@@ -126,6 +126,15 @@ impl TactileSensor {
     }
 }
 
+/// Where the time of the last [`Sensors::observe`] went, s.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct ObserveTiming {
+    /// Rendering both cameras (and reading the pixels back).
+    pub render_secs: f64,
+    /// Tactile synthesis (taxel forces or Digit360 images).
+    pub tactile_secs: f64,
+}
+
 /// Cameras and tactile sensing of one robot scene.
 #[derive(Debug)]
 pub struct Sensors {
@@ -133,6 +142,7 @@ pub struct Sensors {
     camera: CameraConfig,
     /// The tactile sensor.
     pub tactile: TactileSensor,
+    timing: ObserveTiming,
 }
 
 impl Sensors {
@@ -156,7 +166,18 @@ impl Sensors {
             cameras,
             camera,
             tactile: TactileSensor::for_robot(env)?,
+            timing: ObserveTiming::default(),
         })
+    }
+
+    /// The camera size.
+    pub fn camera(&self) -> CameraConfig {
+        self.camera
+    }
+
+    /// Where the time of the last [`Self::observe`] went.
+    pub fn last_timing(&self) -> ObserveTiming {
+        self.timing
     }
 
     /// Reseeds the sensors' noise (the taxel array's), e.g. per episode.
@@ -171,6 +192,7 @@ impl Sensors {
     /// # Errors
     /// [`SensorError::Camera`] if a frame cannot be rendered.
     pub fn observe(&mut self, env: &mut RobotSim) -> Result<Observation, SensorError> {
+        let start = std::time::Instant::now();
         let mut images =
             Vec::with_capacity(self.cameras.len() * self.camera.height * self.camera.width * 3);
         for (name, cam) in &mut self.cameras {
@@ -182,6 +204,7 @@ impl Sensors {
                 })?;
             images.extend_from_slice(frame);
         }
+        let rendered = std::time::Instant::now();
         let tactile = match &mut self.tactile {
             TactileSensor::Array(array) => Tactile::Array(
                 array
@@ -192,6 +215,10 @@ impl Sensors {
                     .collect(),
             ),
             TactileSensor::Digit360(array) => Tactile::Images(array.render(env.sim()).to_vec()),
+        };
+        self.timing = ObserveTiming {
+            render_secs: (rendered - start).as_secs_f64(),
+            tactile_secs: rendered.elapsed().as_secs_f64(),
         };
         Ok(Observation {
             time_secs: env.sim().time_secs(),

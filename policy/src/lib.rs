@@ -20,6 +20,7 @@ pub mod profile;
 pub mod residual;
 pub mod resnet1d;
 pub mod rng;
+pub mod run_info;
 pub mod tactile_encoder;
 pub mod train;
 pub mod trained;

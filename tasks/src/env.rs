@@ -108,6 +108,11 @@ impl TaskEnv {
         &mut self.env
     }
 
+    /// The cameras and tactile sensor, if the env was built with a camera size.
+    pub fn sensors(&self) -> Option<&Sensors> {
+        self.sensors.as_ref()
+    }
+
     /// Policy steps taken this episode.
     pub fn policy_steps(&self) -> usize {
         self.policy_steps

@@ -23,5 +23,5 @@ pub use demonstrator::{Demonstrator, WaypointScript};
 pub use env::{Status, TaskEnv, TaskEnvOptions};
 pub use registry::{TASKS, task_names, task_spec};
 pub use rollout::{EpisodeRecord, Outcome, TactileColumn, rollout_demo};
-pub use seeding::{TaskRng, episode_seed};
+pub use seeding::{TaskRng, episode_seed, eval_episode_seed};
 pub use task::{Failure, Task, TaskError, TaskSpec};

@@ -34,6 +34,19 @@ pub fn episode_seed(seed: u64, index: u64) -> u64 {
     mix64(mix64(seed) ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03))
 }
 
+/// Episode indices at and above this are evaluation episodes; collection attempts use the
+/// indices below it.
+pub const EVAL_INDEX_BASE: u64 = 1 << 63;
+
+/// The seed of evaluation episode `index` of an eval seeded with `seed`:
+/// `episode_seed(seed, EVAL_INDEX_BASE + index)`. For the same base seed it never equals a
+/// collection attempt's seed `episode_seed(seed, attempt)` with `attempt < 2^63`: both
+/// `mix64` and `index ↦ index · C` (C odd) are bijections of u64, so distinct indices give
+/// distinct seeds.
+pub fn eval_episode_seed(seed: u64, index: u64) -> u64 {
+    episode_seed(seed, EVAL_INDEX_BASE | index)
+}
+
 /// The generator of one stream of the episode with `episode_seed`.
 pub fn stream_rng(episode_seed: u64, stream: Stream) -> TaskRng {
     ChaCha8Rng::seed_from_u64(mix64(episode_seed ^ mix64(stream as u64)))
@@ -54,5 +67,13 @@ mod tests {
         let y: f64 = stream_rng(a, Stream::Demonstrator).random();
         assert_ne!(x, y);
         assert_eq!(x, stream_rng(a, Stream::Reset).random::<f64>());
+    }
+
+    #[test]
+    fn evaluation_seeds_are_not_collection_seeds() {
+        let collected: std::collections::HashSet<u64> =
+            (0..10_000).map(|i| episode_seed(0, i)).collect();
+        assert!((0..10_000).all(|i| !collected.contains(&eval_episode_seed(0, i))));
+        assert_ne!(eval_episode_seed(0, 0), eval_episode_seed(0, 1));
     }
 }

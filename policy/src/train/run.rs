@@ -33,6 +33,7 @@ use crate::methods::build::{DataSpec, MethodModel, RunConfig};
 use crate::methods::denoiser::{Denoiser, DenoiserConfig, ObsBatch};
 use crate::profile::Profile;
 use crate::rng::{SplitMix64, derive_seed};
+use crate::run_info::{DATASET_JSON, DatasetOrigin};
 
 /// What to train, from what, into where.
 #[derive(Debug, Clone)]
@@ -90,7 +91,12 @@ fn io(path: &Path, source: std::io::Error) -> TrainError {
     }
 }
 
-fn write_run_files(out: &Path, run: &RunConfig, resume: bool) -> Result<(), TrainError> {
+fn write_run_files(
+    out: &Path,
+    run: &RunConfig,
+    origin: &DatasetOrigin,
+    resume: bool,
+) -> Result<(), TrainError> {
     let config = out.join("config.json");
     if !resume && (config.exists() || out.join("checkpoints").exists()) {
         return Err(TrainError::Exists(out.to_owned()));
@@ -107,7 +113,15 @@ fn write_run_files(out: &Path, run: &RunConfig, resume: bool) -> Result<(), Trai
             stage: "config",
             reason: e.to_string(),
         })?;
-    for (name, text) in [("config.json", json), ("profile.toml", toml)] {
+    let origin = serde_json::to_string_pretty(origin).map_err(|e| TrainError::Model {
+        stage: "config",
+        reason: e.to_string(),
+    })?;
+    for (name, text) in [
+        ("config.json", json),
+        ("profile.toml", toml),
+        (DATASET_JSON, origin),
+    ] {
         let path = out.join(name);
         let tmp = out.join(format!(".{name}.tmp"));
         std::fs::write(&tmp, text).map_err(|e| io(&tmp, e))?;
@@ -129,8 +143,9 @@ pub fn train(
     let spec = prepare::data_spec(&dataset, options.method)?;
     let run = RunConfig::new(options.method, &options.profile, &spec)?;
     let meta = CheckpointMeta::of_run(&run)?;
+    let origin = DatasetOrigin::of(&dataset, &options.data).map_err(prepare::PrepareError::from)?;
     if !options.resume {
-        write_run_files(&options.out, &run, false)?;
+        write_run_files(&options.out, &run, &origin, false)?;
     }
     let manager = CheckpointManager::new(
         options.out.join("checkpoints"),
@@ -144,7 +159,7 @@ pub fn train(
         None
     };
     if options.resume {
-        write_run_files(&options.out, &run, true)?;
+        write_run_files(&options.out, &run, &origin, true)?;
     }
     let raw = prepare::load(&dataset, &spec)?;
     let norms = Normalizers::fit(&raw)?;
