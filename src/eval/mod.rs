@@ -136,6 +136,49 @@ pub trait Observer {
     }
 }
 
+/// What the policy thread asks of a checkpoint's policy: plans for a batch of histories
+/// and, for the Digit360 metrics, the VAE encoding of observed frames. [`TrainedPolicy`]
+/// is the real one; tests drive the engine with oracles.
+pub trait Planner {
+    /// As [`Policy::act_batch`].
+    fn act_batch(
+        &mut self,
+        histories: &[&cgp_env::observation::ObservationHistory],
+        seeds: &[PlanSeed],
+        options: PlanOptions,
+    ) -> Vec<Result<cgp_policy::policy::Plan, cgp_policy::policy::PolicyError>>;
+
+    /// E(u) of an observed frame in the space of the plan's latents (`None` without a VAE).
+    ///
+    /// # Errors
+    /// A frame that does not fit the policy.
+    fn encode_tactile(
+        &self,
+        tactile: &cgp_env::observation::Tactile,
+    ) -> Result<Option<Vec<f32>>, cgp_policy::policy::PolicyError>;
+}
+
+impl Planner for TrainedPolicy {
+    fn act_batch(
+        &mut self,
+        histories: &[&cgp_env::observation::ObservationHistory],
+        seeds: &[PlanSeed],
+        options: PlanOptions,
+    ) -> Vec<Result<cgp_policy::policy::Plan, cgp_policy::policy::PolicyError>> {
+        Policy::act_batch(self, histories, seeds, options)
+    }
+
+    fn encode_tactile(
+        &self,
+        tactile: &cgp_env::observation::Tactile,
+    ) -> Result<Option<Vec<f32>>, cgp_policy::policy::PolicyError> {
+        TrainedPolicy::encode_tactile(self, tactile)
+    }
+}
+
+/// Makes checkpoint `c`'s planner (the real one loads [`TrainedPolicy`] from its folder).
+pub type LoadPlanner<'a> = dyn FnMut(usize) -> anyhow::Result<Box<dyn Planner>> + 'a;
+
 /// A checked evaluation, ready to run.
 #[derive(Debug)]
 pub struct Prepared {
@@ -454,28 +497,38 @@ pub fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) 
     }
 }
 
-/// The policy thread's state: one policy per checkpoint, loaded on first use.
-struct Policies<'a> {
-    prepared: &'a Prepared,
-    loaded: BTreeMap<usize, TrainedPolicy>,
+/// The policy thread's state: one planner per checkpoint, loaded on first use and dropped
+/// once its episodes are in.
+struct Policies<'a, 'l> {
+    load: &'a mut LoadPlanner<'l>,
+    loaded: BTreeMap<usize, Box<dyn Planner>>,
     remaining: BTreeMap<usize, usize>,
     throughput: &'a mut Throughput,
 }
 
-impl Policies<'_> {
-    fn get(&mut self, c: usize) -> anyhow::Result<&mut TrainedPolicy> {
+impl Prepared {
+    /// Loads checkpoint `c`'s trained policy.
+    ///
+    /// # Errors
+    /// A checkpoint that does not load, named.
+    pub fn load_policy(&self, c: usize) -> anyhow::Result<TrainedPolicy> {
+        let method = Method::from_name(&self.file.identity.method)?;
+        Ok(TrainedPolicy::load_checkpoint(
+            &self.config.run_dir,
+            &self.checkpoint_dirs[c],
+            Some((method, &self.file.identity.profile)),
+            &self.config.device,
+        )?)
+    }
+}
+
+impl Policies<'_, '_> {
+    fn get(&mut self, c: usize) -> anyhow::Result<&mut Box<dyn Planner>> {
         if !self.loaded.contains_key(&c) {
             let started = Instant::now();
-            let p = &self.prepared;
-            let method = Method::from_name(&p.file.identity.method)?;
-            let policy = TrainedPolicy::load_checkpoint(
-                &p.config.run_dir,
-                &p.checkpoint_dirs[c],
-                Some((method, &p.file.identity.profile)),
-                &p.config.device,
-            )?;
+            let planner = (self.load)(c)?;
             self.throughput.load_secs += started.elapsed().as_secs_f64();
-            self.loaded.insert(c, policy);
+            self.loaded.insert(c, planner);
         }
         self.loaded.get_mut(&c).context("policy just loaded")
     }
@@ -561,7 +614,7 @@ impl Policies<'_> {
     }
 }
 
-/// Runs (or, with `resume`, continues) the eval into `out`.
+/// Runs (or, with `resume`, continues) the eval into `out` with the run's trained policies.
 ///
 /// # Errors
 /// An `out` holding another eval, an episode that cannot be run (a task or sensor error,
@@ -571,6 +624,22 @@ pub fn run(
     out: &Path,
     resume: bool,
     observer: &mut dyn Observer,
+) -> anyhow::Result<Finished> {
+    let mut load =
+        |c: usize| -> anyhow::Result<Box<dyn Planner>> { Ok(Box::new(prepared.load_policy(c)?)) };
+    run_with(prepared, out, resume, observer, &mut load)
+}
+
+/// [`run`] with the planners `load` makes.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_with(
+    prepared: &Prepared,
+    out: &Path,
+    resume: bool,
+    observer: &mut dyn Observer,
+    load: &mut LoadPlanner<'_>,
 ) -> anyhow::Result<Finished> {
     let started = Instant::now();
     let mut o = open_out(out, &prepared.file, resume, &prepared.jobs)?;
@@ -613,7 +682,7 @@ pub fn run(
     let mut local = Timing::default();
     {
         let mut policies = Policies {
-            prepared,
+            load,
             loaded: BTreeMap::new(),
             remaining,
             throughput: &mut throughput,

@@ -1,6 +1,6 @@
 //! Helpers shared by the end-to-end tests: run the `cgp` binary, make a scratch folder.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Runs `cgp` with `args`; returns whether it succeeded and stdout + stderr.
@@ -23,4 +23,44 @@ pub fn scratch(suite: &str, name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("scratch dir");
     dir
+}
+
+/// The cpu profile shrunk to seconds: tiny widths, 24 × 32 images, lr 1e-3, then `edit`.
+#[allow(dead_code)]
+pub fn tiny_profile(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
+    let mut t = cgp_policy::profile::CPU_TOML.replace("name = \"cpu\"", "name = \"tiny\"");
+    for (from, to) in [
+        ("down_dims = [64, 128, 256]", "down_dims = [32, 64]"),
+        ("step_embed_dim = 64", "step_embed_dim = 32"),
+        (
+            "widths = [16, 32, 64, 128]\nblocks_per_stage",
+            "widths = [16, 16, 16, 16]\nblocks_per_stage",
+        ),
+        ("num_keypoints = 32", "num_keypoints = 8"),
+        ("image_size = [90, 160]", "image_size = [24, 32]"),
+        ("downsample = 2", "downsample = 1"),
+        ("crop_size = [40, 72]", "crop_size = [22, 29]"),
+        ("widths = [16, 32, 64]", "widths = [16, 16]"),
+        ("mlp_widths = [256, 256]", "mlp_widths = [64]"),
+        ("batch_size = 64", "batch_size = 32"),
+        ("warmup_steps = 100", "warmup_steps = 10"),
+        ("vae_steps = 600", "vae_steps = 150"),
+        ("mapping_steps = 600", "mapping_steps = 150"),
+        ("diffusion_steps = 1500", "diffusion_steps = 400"),
+        ("checkpoint_every = 250", "checkpoint_every = 100"),
+        ("val_ratio = 0.02", "val_ratio = 0.0"),
+        ("lr = 3e-4", "lr = 1e-3"),
+    ] {
+        assert!(t.contains(from), "the cpu profile no longer has {from:?}");
+        t = t.replace(from, to);
+    }
+    let path = dir.join("tiny.toml");
+    std::fs::write(&path, edit(t)).expect("profile written");
+    path
+}
+
+/// A path as a command-line argument.
+#[allow(dead_code)]
+pub fn arg(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
 }

@@ -325,7 +325,10 @@ pub(crate) fn frame_sampler(run: &RunConfig) -> SamplerConfig {
     }
 }
 
-fn obs_sampler(run: &RunConfig, spec: &DataSpec) -> SamplerConfig {
+/// The sampler of the diffusion stage: windows of T rows, the first T_o of the observed
+/// keys (public so that tests can compare a live observation history with the window
+/// training builds from the same frames).
+pub fn obs_sampler(run: &RunConfig, spec: &DataSpec) -> SamplerConfig {
     let h = &run.profile.horizon;
     let t = &run.profile.train;
     let mut s = SamplerConfig {
@@ -346,7 +349,10 @@ fn obs_sampler(run: &RunConfig, spec: &DataSpec) -> SamplerConfig {
 }
 
 /// The observation windows of a training batch.
-pub(crate) fn raw_obs<'a>(batch: &'a Batch, spec: &DataSpec) -> Result<RawObs<'a>, TrainError> {
+///
+/// # Errors
+/// [`TrainError::Model`] for a batch whose arrays are not of the expected types.
+pub fn raw_obs<'a>(batch: &'a Batch, spec: &DataSpec) -> Result<RawObs<'a>, TrainError> {
     let state = batch.get(prepare::STATE)?;
     let (b, frames) = (state.shape[0], state.shape[1]);
     let Column::F32(s) = &state.data else {
