@@ -34,6 +34,8 @@ pub enum Bench {
     Sensors(crate::bench_sensors::SensorBenchArgs),
     /// Policy replanning latency (batch 1 and 8), training step time, peak memory.
     Policy(crate::bench_policy::PolicyBenchArgs),
+    /// Closed-loop evaluation throughput (episodes per hour) and where the time goes.
+    Eval(crate::bench_eval::EvalBenchArgs),
 }
 
 /// Arguments of `cgp bench control`.
@@ -72,6 +74,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         Bench::Control(a) => control(a),
         Bench::Sensors(a) => crate::bench_sensors::run(a),
         Bench::Policy(a) => crate::bench_policy::run(a),
+        Bench::Eval(a) => crate::bench_eval::run(a),
     }
 }
 

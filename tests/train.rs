@@ -216,6 +216,7 @@ fn learns_and_plans(method: &str) {
     } else {
         assert!(plan.predicted_states.is_empty());
     }
+    reproduces_its_demos(&mut policy, method);
     // loaded again from disk and reset: the same plan, bit for bit
     let mut again = TrainedPolicy::load(&run, None, &device).expect("loads");
     assert_eq!(again.act(&history()).expect("plans").targets, plan.targets);
@@ -237,6 +238,229 @@ fn learns_and_plans(method: &str) {
         "{err}"
     );
 }
+
+/// Frame `r` of the dataset as a live observation.
+fn observation(data: &Dataset, r: usize) -> Observation {
+    let row = |key: &str| -> ArrayData { data.read_rows(key, r..r + 1).expect("row") };
+    let mut images = Vec::new();
+    for cam in [cgp_data::AGENTVIEW_IMAGE, cgp_data::WRISTVIEW_IMAGE] {
+        images.extend_from_slice(row(cam).as_u8().expect("u8"));
+    }
+    Observation {
+        time_secs: 0.0,
+        images,
+        camera: CameraConfig {
+            height: 24,
+            width: 32,
+        },
+        tactile: Tactile::Array(row(cgp_data::TACTILE).as_f32().expect("f32").to_vec()),
+        state: row(cgp_data::STATE)
+            .as_f32()
+            .expect("f32")
+            .iter()
+            .map(|&x| f64::from(x))
+            .collect(),
+    }
+}
+
+/// Mean absolute difference between a plan row and a stored f32 row.
+fn mean_abs_diff(a: &[f64], b: &[f32]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - f64::from(*y)).abs())
+        .sum::<f64>()
+        / b.len() as f64
+}
+
+/// The inference-correctness test, on each demo window (every third):
+///
+/// 1. **input**: `raw_obs` of the live `ObservationHistory` built from the window's frames
+///    equals, value for value, the window training builds from them;
+/// 2. **output**: the post-sampling path fed the window's own training trajectory
+///    (`plan_from_trajectory`: what a perfect denoiser returns) gives back the demo's
+///    targets a_t.. (baselines, to f32 rounding) and the demo's states x_{t+k} (CGP, to
+///    f32 rounding), and CGP's mapped targets are within [`MAPPING_TOLERANCE`] of the
+///    demo's and nearer to them than to the targets one step later: an alignment,
+///    normaliser or residual-sign bug fails here;
+/// 3. **end to end**: the live `act_batch` plans land within the demos' spread: their
+///    error is below [`LIVE_BOUND`] × that of predicting the dataset's mean target (a
+///    missing or wrong unnormalisation lands far outside). A policy trained for seconds
+///    does not memorise its demos, so this is only a bound against gross errors.
+///    Measured on these demos: after the 800 steps here DP-VM's DDIM samples are 0.164
+///    from the demo targets (mean absolute entry) and CGP's 0.143, against 0.105 for the
+///    mean predictor; a sample of the unconditioned demo distribution would be about
+///    √2 × 0.105 = 0.148. Trained on for 4,000 steps DP-VM reaches 0.038 (0.034 between
+///    two noise seeds): a tight end-to-end tolerance needs a run far longer than a test.
+///    Measured for parts 1–2: the perfect trajectory comes back to 2e-8 (DP-VM targets)
+///    and 3e-8 (CGP states), and CGP's mapped targets are 0.0029 off the demo's against
+///    0.0215 off the targets one step later.
+fn reproduces_its_demos(policy: &mut TrainedPolicy, method: &str) {
+    use cgp_policy::policy::{Decode, PlanOptions, PlanSeed};
+    use cgp_policy::preprocess::RawTactile;
+    use cgp_policy::train::{Column, SequenceSampler, prepare, run};
+    let data = Dataset::open(dataset()).expect("opens");
+    let config = policy.config().clone();
+    let spec = config.data.clone();
+    let norms = policy.normalizers().clone();
+    let replay = norms
+        .normalized(prepare::load(&data, &spec).expect("loads"))
+        .expect("normalised");
+    let sampler = SequenceSampler::new(
+        &replay,
+        &run::obs_sampler(&config, &spec),
+        &vec![true; replay.num_episodes()],
+    );
+    let f32s = |key: &str| -> Vec<f32> {
+        data.read_rows(key, 0..data.num_steps())
+            .expect("rows")
+            .as_f32()
+            .expect("f32")
+            .to_vec()
+    };
+    let normalized = |key: &str| -> Vec<f32> {
+        match &replay.array(key).expect("key").data {
+            Column::F32(v) => v.clone(),
+            Column::U8(_) => panic!("{key} is not float"),
+        }
+    };
+    let (states, targets, taxels) = (
+        f32s(cgp_data::STATE),
+        f32s(cgp_data::TARGET),
+        f32s(cgp_data::TACTILE),
+    );
+    let (states_n, targets_n) = (normalized(cgp_data::STATE), normalized(cgp_data::TARGET));
+    let ends: Vec<usize> = data.episode_ends().iter().map(|&e| e as usize).collect();
+    let next = |r: usize| if ends.contains(&(r + 1)) { r } else { r + 1 };
+    let (sd, ad, tw) = (spec.state_dim, spec.action_dim, 748 * 3);
+    let n_rows = data.num_steps();
+    let mean_target: Vec<f64> = (0..ad)
+        .map(|i| {
+            (0..n_rows)
+                .map(|r| f64::from(targets[r * ad + i]))
+                .sum::<f64>()
+                / n_rows as f64
+        })
+        .collect();
+    let h = &config.profile.horizon;
+    let (t_o, horizon) = (h.n_obs_steps, h.horizon);
+    let options = PlanOptions {
+        decode: Decode::Horizon,
+    };
+    let (mut exact, mut mapped, mut mapped_late, mut live, mut mean_pred, mut n) =
+        (0.0f64, 0.0, 0.0, 0.0, 0.0, 0usize);
+    for (w, ix) in sampler.indices().iter().enumerate().step_by(3) {
+        let mut history = ObservationHistory::new(t_o);
+        for j in 0..t_o {
+            history.push(observation(&data, ix.row(j)));
+        }
+        // 1. the live window is the training window, value for value
+        let live_raw = policy.raw_obs(&history).expect("fits");
+        let batch = sampler.batch(&replay, &[w]).expect("window");
+        let train_raw = run::raw_obs(&batch, &spec).expect("window");
+        assert_eq!(live_raw.state, train_raw.state, "window {w}: state");
+        assert_eq!(live_raw.images, train_raw.images, "window {w}: images");
+        match (&live_raw.tactile, &train_raw.tactile) {
+            (Some(RawTactile::Array(a)), Some(RawTactile::Array(b))) => assert_eq!(a, b),
+            (None, None) => {}
+            other => panic!("window {w}: tactile differs: {other:?}"),
+        }
+        // 2. the training trajectory of the window through the post-sampling path
+        let mut y = Vec::new();
+        for r in 0..horizon {
+            let row = ix.row(r);
+            if method == "cgp" {
+                let nr = next(row);
+                y.extend_from_slice(&states_n[nr * sd..(nr + 1) * sd]);
+                let u = Tactile::Array(taxels[nr * tw..(nr + 1) * tw].to_vec());
+                let mut latent = policy.encode_tactile(&u).expect("encodes").expect("a VAE");
+                prepare::apply(
+                    norms.latent.as_ref().expect("latent normaliser"),
+                    &mut latent,
+                )
+                .expect("fits");
+                y.extend(latent);
+            } else {
+                y.extend_from_slice(&targets_n[row * ad..(row + 1) * ad]);
+            }
+        }
+        let ideal = policy.plan_from_trajectory(&y, options).expect("plans");
+        let live_plan = policy
+            .act_batch(
+                &[&history],
+                &[PlanSeed {
+                    episode_seed: 11,
+                    replan: w as u64,
+                }],
+                options,
+            )
+            .pop()
+            .expect("row")
+            .expect("plans");
+        for (j, (a, l)) in ideal.targets.iter().zip(&live_plan.targets).enumerate() {
+            let r = ix.row(t_o - 1 + j);
+            let demo = &targets[r * ad..(r + 1) * ad];
+            let late = &targets[next(r) * ad..(next(r) + 1) * ad];
+            if method == "cgp" {
+                mapped += mean_abs_diff(a, demo);
+                mapped_late += mean_abs_diff(a, late);
+            } else {
+                let worst = a
+                    .iter()
+                    .zip(demo)
+                    .map(|(x, y)| (x - f64::from(*y)).abs())
+                    .fold(0.0, f64::max);
+                exact = exact.max(worst);
+            }
+            live += mean_abs_diff(l, demo);
+            mean_pred += mean_abs_diff(&mean_target, demo);
+            n += 1;
+        }
+        if method == "cgp" {
+            assert_eq!(ideal.predicted_states.len(), horizon - t_o + 2);
+            for (k, x) in ideal.predicted_states.iter().enumerate() {
+                // plan row k is window row T_o − 2 + k of Y, which holds x at next(row)
+                let r = next(ix.row(t_o - 2 + k));
+                let worst = x
+                    .iter()
+                    .zip(&states[r * sd..(r + 1) * sd])
+                    .map(|(a, b)| f64::from((a - b).abs()))
+                    .fold(0.0, f64::max);
+                exact = exact.max(worst);
+            }
+        }
+    }
+    let nf = n as f64;
+    let (mapped, mapped_late, live, mean_pred) =
+        (mapped / nf, mapped_late / nf, live / nf, mean_pred / nf);
+    eprintln!(
+        "{method}: over {n} targets: perfect-trajectory path worst error {exact:.2e}; CGP \
+         mapping {mapped:.5} (one step late {mapped_late:.5}); live plans {live:.5} \
+         (mean predictor {mean_pred:.5})"
+    );
+    assert!(exact < EXACT_TOLERANCE, "{method}: {exact} off the demo");
+    if method == "cgp" {
+        assert!(
+            mapped < MAPPING_TOLERANCE,
+            "cgp: mapped targets {mapped} off the demo"
+        );
+        assert!(
+            mapped < 0.5 * mapped_late,
+            "cgp: {mapped} vs one step late {mapped_late}"
+        );
+    }
+    assert!(
+        live < 1.5 * mean_pred,
+        "{method}: live plans {live} vs {mean_pred}"
+    );
+}
+
+/// f32 rounding through normalise / unnormalise (values are at most a few units).
+const EXACT_TOLERANCE: f64 = 1e-5;
+/// CGP's mapping, overfit for 1,000 steps here: mean absolute target error (m, rot6D,
+/// rad entries together).
+const MAPPING_TOLERANCE: f64 = 0.01;
+/// The live plans' error against the demo's, as a multiple of the mean predictor's.
+const LIVE_BOUND: f64 = 2.0;
 
 fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).expect("dir");

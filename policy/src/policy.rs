@@ -10,7 +10,9 @@
 //!   `predicted_digit360[k]` are what CGP expects to observe **after k executed targets**,
 //!   i.e. x̂_{t+k}, ĥ_{t+k}, û_{t+k}: row 0 re-predicts the current x_t, row k ≥ 1 is the
 //!   observation o_{t+k} that follows `targets[k − 1]`. Rows k = 1..=T_a are the ones a
-//!   rollout observes before it replans.
+//!   rollout observes before it replans. (At an episode's first step the training windows
+//!   are padded by repeating their first row, as diffusion_policy's, so there row 0
+//!   repeats row 1.)
 //!
 //! CGP's mapping makes target a_{t+j} from the prediction one step later:
 //! a_{t+j} = M_φ(x̂_{t+j+1}, û_{t+j+1}) (the training pairs map (x_{t+1}, u_{t+1}) to a_t).

@@ -432,6 +432,49 @@ impl TrainedPolicy {
         Ok(plans)
     }
 
+    /// The plan the post-sampling path makes from a given (normalised) trajectory
+    /// `[T, width]` instead of a sampled one: a_{t−T_o+1..} for the baselines, Y = [x, h]
+    /// rows (CGP). With a training window's trajectory this is exactly what the policy
+    /// must output when its denoiser is perfect, so it tests the row alignment,
+    /// unnormalisation, decoding and residual mapping without a sampler.
+    ///
+    /// # Errors
+    /// A trajectory of the wrong length, or a non-finite target.
+    pub fn plan_from_trajectory(
+        &self,
+        y_normalized: &[f32],
+        options: PlanOptions,
+    ) -> Result<Plan, PolicyError> {
+        let denoiser = match &self.nets {
+            Networks::Cgp(c) => &c.denoiser,
+            Networks::Diffusion(d) => d,
+        };
+        let (t, w) = (denoiser.horizon(), denoiser.width());
+        if y_normalized.len() != t * w {
+            return Err(PolicyError::Observation(format!(
+                "a trajectory of {} values, expected {t} × {w}",
+                y_normalized.len()
+            )));
+        }
+        let mut plans = match &self.nets {
+            Networks::Diffusion(_) => self.baseline_plans(y_normalized, [1, t, w])?,
+            Networks::Cgp(c) => {
+                let y = tensor3(y_normalized.to_vec(), [1, t, w], &self.device);
+                self.cgp_plans(c, y, y_normalized, options.decode)?
+            }
+        };
+        let plan = plans
+            .pop()
+            .ok_or_else(|| PolicyError::Other("empty plan batch".into()))?;
+        check_finite(0, &plan.targets)?;
+        Ok(plan)
+    }
+
+    /// The normalisers the policy was trained with.
+    pub fn normalizers(&self) -> &Normalizers {
+        &self.norms
+    }
+
     /// The starting noise `[batch, T, width]`, row i drawn from `seeds[i]` alone.
     fn noise(&self, seeds: &[PlanSeed], denoiser: &Denoiser) -> Tensor<3> {
         let (t, w) = (denoiser.horizon(), denoiser.width());
