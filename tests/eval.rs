@@ -524,7 +524,7 @@ impl Planner for Oracle {
             .collect()
     }
 
-    fn encode_tactile(&self, _tactile: &Tactile) -> Result<Option<Vec<f32>>, PolicyError> {
+    fn encode_tactile(&self, _frames: &[Tactile]) -> Result<Option<Vec<Vec<f32>>>, PolicyError> {
         Ok(None)
     }
 }
@@ -585,4 +585,85 @@ fn predictions_are_paired_with_the_observation_after_k_targets() {
             );
         }
     }
+}
+
+/// The Allegro's Digit360 path end to end: CGP trains on a Digit360 dataset (its VAE takes
+/// the images channels-last), and its eval reports the latent and decoded-image errors.
+#[test]
+fn a_digit360_cgp_run_trains_and_evaluates() {
+    let dir = common::scratch("eval", "digit360");
+    let data = dir.join("box-flip-allegro");
+    let (ok, text) = cgp(&[
+        "collect",
+        "--task",
+        "box-flip-allegro",
+        "--episodes",
+        "1",
+        "--out",
+        arg(&data),
+        "--seed",
+        "0",
+        "--workers",
+        "1",
+        "--camera-height",
+        "24",
+        "--camera-width",
+        "32",
+        "--quiet",
+    ]);
+    assert!(ok, "{text}");
+    let profile = common::tiny_profile(&dir, |t| {
+        t.replace(
+            "[digit_vae]\nwidths = [16, 32, 64, 128]",
+            "[digit_vae]\nwidths = [4, 8, 8, 8]",
+        )
+        .replace("batch_size = 32", "batch_size = 4")
+        .replace("vae_steps = 150", "vae_steps = 10")
+        .replace("mapping_steps = 150", "mapping_steps = 10")
+        .replace("diffusion_steps = 400", "diffusion_steps = 10")
+        .replace("checkpoint_every = 100", "checkpoint_every = 10")
+    });
+    let run = dir.join("cgp");
+    let (ok, text) = cgp(&[
+        "train",
+        "--method",
+        "cgp",
+        "--data",
+        arg(&data),
+        "--out",
+        arg(&run),
+        "--profile",
+        arg(&profile),
+        "--quiet",
+    ]);
+    assert!(ok, "{text}");
+    let out = dir.join("eval");
+    let rrd = dir.join("e.rrd");
+    let (ok, text) = cgp(&[
+        "eval",
+        "--run",
+        arg(&run),
+        "--task",
+        "box-flip-allegro",
+        "--episodes",
+        "2",
+        "--out",
+        arg(&out),
+        "--quiet",
+        "--rrd",
+        arg(&rrd),
+        "--record",
+        "1",
+    ]);
+    assert!(ok, "{text}");
+    let s: serde_json::Value =
+        serde_json::from_slice(&read(&out.join("summary.json"))).expect("json");
+    let g = &s["grounding"];
+    for key in ["latent_mae", "image_mae", "state_pos_err_m"] {
+        let m = &g[key];
+        assert!(m["n"].as_u64().unwrap_or(0) > 10, "{key}: {m}");
+        assert!(m["mean"].as_f64().is_some_and(f64::is_finite), "{key}: {m}");
+    }
+    assert!(g["tactile_mae_n"].is_null(), "no taxels on the Allegro");
+    assert!(std::fs::metadata(&rrd).expect("rrd").len() > 10_000);
 }

@@ -449,7 +449,7 @@ fn reproduces_its_demos(policy: &mut TrainedPolicy, method: &str) {
         );
     }
     assert!(
-        live < 1.5 * mean_pred,
+        live < LIVE_BOUND * mean_pred,
         "{method}: live plans {live} vs {mean_pred}"
     );
 }

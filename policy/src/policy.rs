@@ -72,8 +72,11 @@ pub enum Decode {
     /// none for Digit360s (the mapping reads latents).
     #[default]
     Mapped,
+    /// As `Mapped`, and for Digit360s row T_a too (the farthest prediction a rollout
+    /// observes before it replans: one image decode instead of T_a).
+    Last,
     /// Rows 1..=T_a for both modalities: what a rollout observes before it replans
-    /// (metrics, recordings).
+    /// (recordings).
     Executed,
     /// Every row of the plan.
     Horizon,

@@ -542,7 +542,13 @@ impl TrainedPolicy {
         let array = matches!(cgp.vae, TactileVae::Array(_));
         let decode_rows = match decode {
             Decode::Horizon => first..t,
-            Decode::Mapped | Decode::Executed => executed.clone(),
+            Decode::Mapped | Decode::Last | Decode::Executed => executed.clone(),
+        };
+        // Digit360 images: which of those rows to decode (the mapping reads latents)
+        let image_rows = match decode {
+            Decode::Mapped => 0..0,
+            Decode::Last => executed.end - 1..executed.end,
+            Decode::Executed | Decode::Horizon => decode_rows.clone(),
         };
         let (out, decoded) = cgp.map_horizon(
             tensor3(states_n, [b, t, sd], &self.device),
@@ -563,17 +569,17 @@ impl TrainedPolicy {
             }
             None => Vec::new(),
         };
-        let digit = match (&cgp.vae, decode) {
-            (TactileVae::Image(vae), Decode::Executed | Decode::Horizon) => {
+        let digit = match &cgp.vae {
+            TactileVae::Image(vae) if !image_rows.is_empty() => {
                 let rows: Vec<f32> = (0..b)
                     .flat_map(|i| {
-                        decode_rows
+                        image_rows
                             .clone()
                             .flat_map(move |k| (i * t + k) * m..(i * t + k + 1) * m)
                     })
                     .map(|j| latents[j])
                     .collect();
-                let n = b * decode_rows.len();
+                let n = b * image_rows.len();
                 digit_bytes(host(vae.decode(tensor2(rows, [n, m], &self.device)))?)
             }
             _ => Vec::new(),
@@ -581,8 +587,8 @@ impl TrainedPolicy {
         let quat = Layout::state(spec.n_hand).slice_of(names::EE_QUAT);
         let mode = cgp.mapping.output();
         let rows_out = t - first;
-        let per_decoded = |buf_len: usize| buf_len / (b * decode_rows.len()).max(1);
-        let (pt, pd) = (per_decoded(tactile.len()), per_decoded(digit.len()));
+        let pt = tactile.len() / (b * decode_rows.len()).max(1);
+        let pd = digit.len() / (b * image_rows.len()).max(1);
         let mut plans = Vec::with_capacity(b);
         for i in 0..b {
             let row = |buf: &[f32], k: usize, width: usize| {
@@ -597,11 +603,10 @@ impl TrainedPolicy {
                     .map_err(|e| other(e.to_string()))?;
                 targets.push(a.iter().map(|&v| f64::from(v)).collect());
             }
-            let decoded_row = |k: usize, per: usize| -> Option<Range<usize>> {
-                let j = k.checked_sub(decode_rows.start)?;
-                (per > 0 && decode_rows.contains(&k)).then(|| {
-                    (i * decode_rows.len() + j) * per..(i * decode_rows.len() + j + 1) * per
-                })
+            let decoded_row = |rows: &Range<usize>, k: usize, per: usize| -> Option<Range<usize>> {
+                let j = k.checked_sub(rows.start)?;
+                (per > 0 && rows.contains(&k))
+                    .then(|| (i * rows.len() + j) * per..(i * rows.len() + j + 1) * per)
             };
             let window = first..t;
             plans.push(Plan {
@@ -611,7 +616,10 @@ impl TrainedPolicy {
                 predicted_tactile: if array {
                     window
                         .clone()
-                        .map(|k| decoded_row(k, pt).map_or_else(Vec::new, |s| tactile[s].to_vec()))
+                        .map(|k| {
+                            decoded_row(&decode_rows, k, pt)
+                                .map_or_else(Vec::new, |s| tactile[s].to_vec())
+                        })
                         .collect()
                 } else {
                     Vec::new()
@@ -620,7 +628,10 @@ impl TrainedPolicy {
                     Vec::new()
                 } else {
                     window
-                        .map(|k| decoded_row(k, pd).map_or_else(Vec::new, |s| digit[s].to_vec()))
+                        .map(|k| {
+                            decoded_row(&image_rows, k, pd)
+                                .map_or_else(Vec::new, |s| digit[s].to_vec())
+                        })
                         .collect()
                 },
                 timing: PlanTiming::default(),
@@ -636,37 +647,68 @@ impl TrainedPolicy {
     /// # Errors
     /// [`PolicyError::Observation`] for a frame of the wrong modality or size.
     pub fn encode_tactile(&self, tactile: &Tactile) -> Result<Option<Vec<f32>>, PolicyError> {
+        Ok(self
+            .encode_tactile_frames(std::slice::from_ref(tactile))?
+            .and_then(|mut v| v.pop()))
+    }
+
+    /// [`Self::encode_tactile`] of several frames in one pass (the same frames give the
+    /// same encodings whatever else is being planned).
+    ///
+    /// # Errors
+    /// As [`Self::encode_tactile`].
+    pub fn encode_tactile_frames(
+        &self,
+        frames: &[Tactile],
+    ) -> Result<Option<Vec<Vec<f32>>>, PolicyError> {
         let Networks::Cgp(cgp) = &self.nets else {
             return Ok(None);
         };
+        if frames.is_empty() {
+            return Ok(Some(Vec::new()));
+        }
         let bad = |s: String| PolicyError::Observation(s);
-        let h = match (&cgp.vae, tactile, self.run.data.tactile) {
-            (TactileVae::Array(vae), Tactile::Array(v), Some(TactileSpec::Array { taxels })) => {
-                if v.len() != taxels * 3 {
-                    return Err(bad(format!(
-                        "{} taxel values, expected {taxels} × 3",
-                        v.len()
-                    )));
+        let n = frames.len();
+        let h = match (&cgp.vae, self.run.data.tactile) {
+            (TactileVae::Array(vae), Some(TactileSpec::Array { taxels })) => {
+                let mut values = Vec::with_capacity(n * taxels * 3);
+                for f in frames {
+                    match f {
+                        Tactile::Array(v) if v.len() == taxels * 3 => {
+                            values.extend(self.normalized_taxels(v)?);
+                        }
+                        Tactile::Array(v) => {
+                            return Err(bad(format!(
+                                "{} taxel values, expected {taxels} × 3",
+                                v.len()
+                            )));
+                        }
+                        Tactile::Images(_) => {
+                            return Err(bad("Digit360 images for a taxel VAE".into()));
+                        }
+                    }
                 }
-                let x = tensor3(self.normalized_taxels(v)?, [1, taxels, 3], &self.device);
-                vae.encode_mean(x)
+                vae.encode_mean(tensor3(values, [n, taxels, 3], &self.device))
             }
-            (
-                TactileVae::Image(vae),
-                Tactile::Images(b),
-                Some(TactileSpec::Digit { sensors, size }),
-            ) => {
-                let x = preprocess::digit_frames(b, 1, sensors, size, &self.device)
+            (TactileVae::Image(vae), Some(TactileSpec::Digit { sensors, size })) => {
+                let mut bytes = Vec::with_capacity(n * sensors * size * size * 3);
+                for f in frames {
+                    match f {
+                        Tactile::Images(b) => bytes.extend_from_slice(b),
+                        Tactile::Array(_) => {
+                            return Err(bad("taxel forces for a Digit360 VAE".into()));
+                        }
+                    }
+                }
+                let x = preprocess::digit_frames(&bytes, n, sensors, size, &self.device)
                     .map_err(|e| bad(e.to_string()))?;
                 vae.encode_mean(x)
             }
-            _ => {
-                return Err(bad(
-                    "tactile of the other modality (array vs Digit360)".into()
-                ));
-            }
+            _ => return Err(bad("the run's tactile modality has no VAE".into())),
         };
-        host(h).map(Some)
+        let flat = host(h)?;
+        let m = flat.len() / n;
+        Ok(Some(flat.chunks(m.max(1)).map(<[f32]>::to_vec).collect()))
     }
 
     /// One history's plan, as a batch of 1.

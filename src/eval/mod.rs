@@ -148,14 +148,15 @@ pub trait Planner {
         options: PlanOptions,
     ) -> Vec<Result<cgp_policy::policy::Plan, cgp_policy::policy::PolicyError>>;
 
-    /// E(u) of an observed frame in the space of the plan's latents (`None` without a VAE).
+    /// E(u) of observed frames in the space of the plan's latents, in one pass (`None`
+    /// without a VAE).
     ///
     /// # Errors
     /// A frame that does not fit the policy.
     fn encode_tactile(
         &self,
-        tactile: &cgp_env::observation::Tactile,
-    ) -> Result<Option<Vec<f32>>, cgp_policy::policy::PolicyError>;
+        frames: &[cgp_env::observation::Tactile],
+    ) -> Result<Option<Vec<Vec<f32>>>, cgp_policy::policy::PolicyError>;
 }
 
 impl Planner for TrainedPolicy {
@@ -170,9 +171,9 @@ impl Planner for TrainedPolicy {
 
     fn encode_tactile(
         &self,
-        tactile: &cgp_env::observation::Tactile,
-    ) -> Result<Option<Vec<f32>>, cgp_policy::policy::PolicyError> {
-        TrainedPolicy::encode_tactile(self, tactile)
+        frames: &[cgp_env::observation::Tactile],
+    ) -> Result<Option<Vec<Vec<f32>>>, cgp_policy::policy::PolicyError> {
+        self.encode_tactile_frames(frames)
     }
 }
 
@@ -549,17 +550,19 @@ impl Policies<'_, '_> {
             .iter()
             .map(|r| r.rows.iter().map(|_| None).collect())
             .collect();
-        let mut by_checkpoint: BTreeMap<usize, Vec<(usize, usize)>> = BTreeMap::new();
+        // one act_batch per (checkpoint, decoding) over all its rows
+        let mut groups: BTreeMap<(usize, u8), (Decode, Vec<(usize, usize)>)> = BTreeMap::new();
         for (q, request) in requests.iter().enumerate() {
             for (i, row) in request.rows.iter().enumerate() {
-                by_checkpoint
-                    .entry(row.checkpoint)
-                    .or_default()
+                groups
+                    .entry((row.checkpoint, row.decode as u8))
+                    .or_insert_with(|| (row.decode, Vec::new()))
+                    .1
                     .push((q, i));
             }
         }
         let (mut calls, mut planned) = (0, 0);
-        for (c, rows) in by_checkpoint {
+        for ((c, _), (decode, rows)) in groups {
             let policy = self.get(c)?;
             let wanted: Vec<(usize, usize)> = rows
                 .iter()
@@ -574,9 +577,7 @@ impl Policies<'_, '_> {
                 .iter()
                 .filter_map(|&(q, i)| requests[q].rows[i].plan.as_ref().map(|(_, s)| *s))
                 .collect();
-            let options = PlanOptions {
-                decode: Decode::Executed,
-            };
+            let options = PlanOptions { decode };
             let mut plans = policy.act_batch(&histories, &seeds, options).into_iter();
             calls += usize::from(!wanted.is_empty());
             planned += wanted.len();
@@ -588,10 +589,7 @@ impl Policies<'_, '_> {
                 } else {
                     None
                 };
-                let mut encoded = Vec::with_capacity(row.encode.len());
-                for u in &row.encode {
-                    encoded.push(policy.encode_tactile(u)?.unwrap_or_default());
-                }
+                let encoded = policy.encode_tactile(&row.encode)?.unwrap_or_default();
                 let plan_secs = match &plan {
                     Some(Ok(p)) => p.timing.total_secs,
                     _ => 0.0,
@@ -725,7 +723,10 @@ pub fn run_with(
     throughput.policy_steps_per_sec = steps as f64 / throughput.wall_secs.max(f64::MIN_POSITIVE);
     throughput.inference_share =
         throughput.inference_secs / throughput.wall_secs.max(f64::MIN_POSITIVE);
-    write_json_atomic(&out.join(TIMING_JSON), &throughput)?;
+    if throughput.episodes > 0 {
+        // a resumed eval that had nothing left to do keeps the timing of the run that did
+        write_json_atomic(&out.join(TIMING_JSON), &throughput)?;
+    }
     Ok(Finished {
         summary,
         throughput,

@@ -17,7 +17,7 @@ use cgp_env::control::Target;
 use cgp_env::observation::{Observation, ObservationHistory, Tactile, TactileSensor};
 use cgp_env::skeleton::HandSkeleton;
 use cgp_env::spaces::Layout;
-use cgp_policy::policy::{Plan, PlanSeed, PolicyError};
+use cgp_policy::policy::{Decode, Plan, PlanSeed, PolicyError};
 use cgp_tasks::{Status, TaskEnv, TaskEnvOptions, TaskError, eval_episode_seed};
 
 use super::metrics::{EpisodeAcc, Observed, array_contact, digit_contact};
@@ -35,6 +35,8 @@ pub(crate) struct RequestRow {
     pub plan: Option<(ObservationHistory, PlanSeed)>,
     /// Frames to encode with the VAE.
     pub encode: Vec<Tactile>,
+    /// Which predicted tactile to decode (every executed row for a recorded episode).
+    pub decode: Decode,
 }
 
 /// The answer to one row.
@@ -139,6 +141,11 @@ fn run_worker(setup: &Setup, link: &WorkerLink<'_>) -> anyhow::Result<()> {
                 checkpoint: ep.checkpoint,
                 plan,
                 encode,
+                decode: if ep.trace.is_some() {
+                    Decode::Executed
+                } else {
+                    Decode::Last
+                },
             });
             asked.push(i);
         }
@@ -383,9 +390,14 @@ fn compare(
         }
         Tactile::Images(u) => {
             if let Some(latent) = plan.predicted_latents.get(k) {
+                // the decoded-image error at k = T_a only, whatever else was decoded
+                let decoded = (k == plan.targets.len())
+                    .then(|| plan.predicted_digit360.get(k).cloned())
+                    .flatten()
+                    .unwrap_or_default();
                 ep.pending.push(PendingDigit {
                     latent: latent.clone(),
-                    decoded: plan.predicted_digit360.get(k).cloned().unwrap_or_default(),
+                    decoded,
                     observed: u.clone(),
                 });
             }
