@@ -1,5 +1,6 @@
 //! The CGP model (paper Sec. III): the shared [`Denoiser`] generating
-//! Y = [x_{t+1:t+T}, h_{t+1:t+T}] (future actual states and tactile latents), the
+//! Y = [x, h] (actual states and tactile latents; window row r holds step t − T_o + 2 + r,
+//! so the rows from T_o − 1 on are the paper's x_{t+1:…}, h_{t+1:…}), the
 //! KL-regularised tactile VAE whose encoder E gives h and whose decoder G turns ĥ back into
 //! tactile, and the contact-consistency mapping M_φ that turns each predicted (x̂, û) into
 //! a controller target.

@@ -3,7 +3,9 @@
 //! branch, the state, over T_o steps) produces the global condition of diffusion_policy's
 //! ConditionalUnet1D, which denoises a `[T, width]` trajectory with DDPM training and
 //! 8-step DDIM sampling. What the trajectory *is* differs by method: CGP diffuses
-//! Y = [x_{t+1:t+T}, h_{t+1:t+T}], the baselines a_{t:t+T}. Same encoders, same backbone.
+//! Y = [x, h] (window row r: the state and latent at t − T_o + 2 + r), the baselines the
+//! targets a (row r: a_{t−T_o+1+r}); see [`super`] and [`crate::policy`]. Same encoders,
+//! same backbone.
 //!
 //! The tactile branch (visuotactile methods) has its own weights (paper Sec. III.E: encoder
 //! weights are not shared across components): for arrays a [`TactileEncoder`] (ResNet1D

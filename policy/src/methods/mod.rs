@@ -3,9 +3,15 @@
 //!
 //! | method | condition | diffused trajectory | targets |
 //! | --- | --- | --- | --- |
-//! | `cgp` | vision + tactile + state | Y = [x_{t+1:t+T}, h_{t+1:t+T}] (state, tactile latent) | â = M_φ(x̂, û) |
-//! | `dp-vt` | vision + tactile + state | a_{t:t+T} | the trajectory |
-//! | `dp-vm` | vision + state | a_{t:t+T} | the trajectory |
+//! | `cgp` | vision + tactile + state | Y = [x, h] (state, tactile latent) | â = M_φ(x̂, û) |
+//! | `dp-vt` | vision + tactile + state | a | the trajectory |
+//! | `dp-vm` | vision + state | a | the trajectory |
+//!
+//! The diffused window of a plan made at step t is diffusion_policy's: T rows starting at
+//! the oldest observation, so the baselines' row r is a_{t−T_o+1+r}, and CGP's row r is
+//! [x, h]_{t−T_o+2+r} (its training rows hold the next step's state and latent; the paper
+//! writes the future part as Y_t = [x_{t+1:t+T}, h_{t+1:t+T}]). What a plan returns, and
+//! how its rows are indexed, is in [`crate::policy`].
 
 pub mod build;
 pub mod cgp;
