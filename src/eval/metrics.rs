@@ -8,11 +8,12 @@
 //! - **tactile array** (CGP): per taxel the resultant force ‖u_i‖ (3 axes); `tactile_mae_n`
 //!   is the mean over all taxels of |‖û_i‖ − ‖u_i‖|, `tactile_active_mae_n` the same over
 //!   the taxels whose observed force is non-zero (the paper's Table III definitions), N;
-//! - **Digit360** (CGP): `latent_mae`, the mean |ĥ − E(u)| over latent entries, with E the
-//!   VAE's posterior mean of the observed images; `image_mae`, the mean |G(ĥ) − u| over
-//!   pixels and channels, with images in [0, 1], at k = T_a only (decoding four images
-//!   per row is most of a Digit360 plan's cost: 220 ms for all T_a rows against 46 ms
-//!   for the rest of the plan at the short cpu profile);
+//! - **Digit360** (CGP), at k = T_a (the farthest prediction a chunk observes): `latent_mae`,
+//!   the mean |ĥ − E(u)| over latent entries, with E the VAE's posterior mean of the
+//!   observed images; `image_mae`, the mean |G(ĥ) − u| over pixels and channels, images in
+//!   [0, 1]. One row per plan because decoding is most of a Digit360 plan's cost: four
+//!   images per row, 220 ms for all T_a rows against 46 ms for the rest of the plan at the
+//!   short cpu profile;
 //! - **state** (CGP): `state_pos_err_m` ‖p̂ − p‖, `state_rot_err_deg` the angle between
 //!   the predicted and observed end-effector orientations, `state_hand_mae_rad` the mean
 //!   |θ̂ − θ| over hand joints;

@@ -389,15 +389,13 @@ fn compare(
             }
         }
         Tactile::Images(u) => {
-            if let Some(latent) = plan.predicted_latents.get(k) {
-                // the decoded-image error at k = T_a only, whatever else was decoded
-                let decoded = (k == plan.targets.len())
-                    .then(|| plan.predicted_digit360.get(k).cloned())
-                    .flatten()
-                    .unwrap_or_default();
+            // Digit360: both errors at k = T_a only (an encode and a decode per plan)
+            if k == plan.targets.len()
+                && let Some(latent) = plan.predicted_latents.get(k)
+            {
                 ep.pending.push(PendingDigit {
                     latent: latent.clone(),
-                    decoded,
+                    decoded: plan.predicted_digit360.get(k).cloned().unwrap_or_default(),
                     observed: u.clone(),
                 });
             }
