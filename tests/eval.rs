@@ -36,25 +36,7 @@ fn runs() -> &'static Runs {
     RUNS.get_or_init(|| {
         let dir = common::scratch("eval", "runs");
         let data = dir.join("box-flip");
-        let (ok, text) = cgp(&[
-            "collect",
-            "--task",
-            "box-flip",
-            "--episodes",
-            "2",
-            "--out",
-            arg(&data),
-            "--seed",
-            "0",
-            "--workers",
-            "2",
-            "--camera-height",
-            "24",
-            "--camera-width",
-            "32",
-            "--quiet",
-        ]);
-        assert!(ok, "{text}");
+        common::collect_tiny("box-flip", 2, &data);
         let profile = common::tiny_profile(&dir, |t| {
             t.replace("vae_steps = 150", "vae_steps = 30")
                 .replace("mapping_steps = 150", "mapping_steps = 30")
@@ -201,12 +183,29 @@ fn a_killed_eval_resumes_without_losing_or_duplicating_an_episode() {
     let r = runs();
     let dir = common::scratch("eval", "kill");
     let straight = dir.join("straight");
-    let (ok, text) = eval(&r.cgp, &straight, &["--episodes", "8", "--workers", "2"]);
+    let started = std::time::Instant::now();
+    let (ok, text) = eval(
+        &r.cgp,
+        &straight,
+        &[
+            "--episodes",
+            "8",
+            "--workers",
+            "2",
+            "--envs-per-worker",
+            "1",
+        ],
+    );
     assert!(ok, "{text}");
+    // kill instants scaled by the time a whole run takes here (under whatever load)
+    let whole_ms = started.elapsed().as_millis() as u64;
     let killed = dir.join("killed");
+    let lines =
+        || std::fs::read_to_string(killed.join("episodes.jsonl")).map_or(0, |t| t.lines().count());
     let mut state = 7u64;
     let (mut kills, mut partial) = (0, 0);
-    for _ in 0..30 {
+    for attempt in 0..30 {
+        let before = lines();
         let mut child = Command::new(env!("CARGO_BIN_EXE_cgp"))
             .args([
                 "eval",
@@ -220,6 +219,8 @@ fn a_killed_eval_resumes_without_losing_or_duplicating_an_episode() {
                 "8",
                 "--workers",
                 "2",
+                "--envs-per-worker",
+                "1",
                 "--quiet",
                 "--resume",
             ])
@@ -227,23 +228,40 @@ fn a_killed_eval_resumes_without_losing_or_duplicating_an_episode() {
             .stderr(Stdio::null())
             .spawn()
             .expect("cgp runs");
-        std::thread::sleep(Duration::from_millis(300 + lcg(&mut state) % 3000));
+        // the first kill lands during start-up; the others at a random instant after the
+        // run has committed something new (so every kill can find work in flight)
+        if attempt > 0 {
+            while lines() == before && child.try_wait().expect("status").is_none() {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(
+            lcg(&mut state) % (whole_ms / 8).max(1),
+        ));
         if child.try_wait().expect("status").is_some() {
             break;
         }
         child.kill().expect("killed"); // SIGKILL
         child.wait().expect("reaped");
         kills += 1;
-        let n =
-            std::fs::read_to_string(killed.join("episodes.jsonl")).map_or(0, |t| t.lines().count());
+        let n = lines();
         partial += usize::from(n > 0 && n < 8);
     }
     let (ok, text) = eval(
         &r.cgp,
         &killed,
-        &["--episodes", "8", "--workers", "2", "--resume"],
+        &[
+            "--episodes",
+            "8",
+            "--workers",
+            "2",
+            "--envs-per-worker",
+            "1",
+            "--resume",
+        ],
     );
     assert!(ok, "{text}");
+    eprintln!("{kills} kills of the binary, {partial} of them with a partial episodes.jsonl");
     assert!(
         kills >= 3 && partial >= 1,
         "{kills} kills, {partial} with a partial file"
@@ -593,29 +611,11 @@ fn predictions_are_paired_with_the_observation_after_k_targets() {
 fn a_digit360_cgp_run_trains_and_evaluates() {
     let dir = common::scratch("eval", "digit360");
     let data = dir.join("box-flip-allegro");
-    let (ok, text) = cgp(&[
-        "collect",
-        "--task",
-        "box-flip-allegro",
-        "--episodes",
-        "1",
-        "--out",
-        arg(&data),
-        "--seed",
-        "0",
-        "--workers",
-        "1",
-        "--camera-height",
-        "24",
-        "--camera-width",
-        "32",
-        "--quiet",
-    ]);
-    assert!(ok, "{text}");
+    common::collect_tiny("box-flip-allegro", 1, &data);
     let profile = common::tiny_profile(&dir, |t| {
         t.replace(
             "[digit_vae]\nwidths = [16, 32, 64, 128]",
-            "[digit_vae]\nwidths = [4, 8, 8, 8]",
+            "[digit_vae]\nwidths = [8, 8, 8, 8]",
         )
         .replace("batch_size = 32", "batch_size = 4")
         .replace("vae_steps = 150", "vae_steps = 10")

@@ -40,25 +40,7 @@ fn dataset() -> &'static Path {
     static DATA: OnceLock<PathBuf> = OnceLock::new();
     DATA.get_or_init(|| {
         let dir = scratch("data").join("box-flip");
-        let (ok, text) = cgp(&[
-            "collect",
-            "--task",
-            "box-flip",
-            "--episodes",
-            "2",
-            "--out",
-            s(&dir),
-            "--seed",
-            "0",
-            "--workers",
-            "2",
-            "--camera-height",
-            "24",
-            "--camera-width",
-            "32",
-            "--quiet",
-        ]);
-        assert!(ok, "{text}");
+        common::collect_tiny("box-flip", 2, &dir);
         dir
     })
 }

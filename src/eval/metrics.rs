@@ -340,34 +340,9 @@ fn unit(q: [f64; 4]) -> [f64; 4] {
     }
 }
 
-/// The metrics of an eval: each figure the count-weighted mean of its episodes'.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct GroundingSummary {
-    /// See [`EpisodeMetrics`].
-    pub tactile_mae_n: Option<Mean>,
-    /// See [`EpisodeMetrics`].
-    pub tactile_active_mae_n: Option<Mean>,
-    /// See [`EpisodeMetrics`].
-    pub tactile_mae_n_by_k: Option<Vec<Mean>>,
-    /// See [`EpisodeMetrics`].
-    pub latent_mae: Option<Mean>,
-    /// See [`EpisodeMetrics`].
-    pub image_mae: Option<Mean>,
-    /// See [`EpisodeMetrics`].
-    pub state_pos_err_m: Option<Mean>,
-    /// See [`EpisodeMetrics`].
-    pub state_pos_err_m_by_k: Option<Vec<Mean>>,
-    /// See [`EpisodeMetrics`].
-    pub state_rot_err_deg: Option<Mean>,
-    /// See [`EpisodeMetrics`].
-    pub state_hand_mae_rad: Option<Mean>,
-    /// See [`EpisodeMetrics`].
-    pub gap_pos_m: InOut,
-    /// See [`EpisodeMetrics`].
-    pub gap_rot_deg: InOut,
-    /// See [`EpisodeMetrics`].
-    pub gap_hand_rad: InOut,
-}
+/// The metrics of an eval: the same figures, each the count-weighted mean of its
+/// episodes' ([`GroundingSummary::of`]).
+pub type GroundingSummary = EpisodeMetrics;
 
 fn pool(values: impl Iterator<Item = Option<Mean>>) -> Option<Mean> {
     let mut acc = Acc::default();
@@ -407,7 +382,7 @@ fn pool_split<'a>(values: impl Iterator<Item = &'a InOut> + Clone) -> InOut {
     }
 }
 
-impl GroundingSummary {
+impl EpisodeMetrics {
     /// Pools episodes' metrics, in the order given.
     pub fn of<'a>(episodes: impl Iterator<Item = &'a EpisodeMetrics> + Clone) -> Self {
         Self {

@@ -64,3 +64,28 @@ pub fn tiny_profile(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
 pub fn arg(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
+
+/// Collects `episodes` demos of `task` with 24 × 32 cameras (seed 0) into `out`.
+#[allow(dead_code)]
+pub fn collect_tiny(task: &str, episodes: usize, out: &Path) {
+    let episodes = episodes.to_string();
+    let (ok, text) = cgp(&[
+        "collect",
+        "--task",
+        task,
+        "--episodes",
+        &episodes,
+        "--out",
+        arg(out),
+        "--seed",
+        "0",
+        "--workers",
+        "2",
+        "--camera-height",
+        "24",
+        "--camera-width",
+        "32",
+        "--quiet",
+    ]);
+    assert!(ok, "{text}");
+}
