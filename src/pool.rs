@@ -154,6 +154,12 @@ fn serve<R, M>(
             on_messages(messages)?;
         }
     }
+    anyhow::ensure!(
+        expected == queue.jobs.len(),
+        "the workers stopped with job {} of {} unfinished",
+        queue.jobs.get(expected).copied().unwrap_or_default(),
+        queue.jobs.len()
+    );
     Ok(())
 }
 
@@ -188,6 +194,25 @@ mod tests {
             .expect("runs");
             assert_eq!(seen, jobs, "{workers} workers");
         }
+    }
+
+    #[test]
+    fn a_job_left_unfinished_is_an_error() {
+        let err = run::<u64, ()>(
+            2,
+            (0..4).collect(),
+            |link| {
+                while let Some(job) = link.next_job() {
+                    if job.index != 2 {
+                        link.done(job, job.index);
+                    }
+                }
+            },
+            |_| Ok(()),
+            |_, _| Ok(Flow::Continue),
+        )
+        .expect_err("job 2 never finishes");
+        assert!(err.to_string().contains("job 2 of 4"), "{err}");
     }
 
     #[test]

@@ -112,9 +112,14 @@ fn run_worker(setup: &Setup, link: &WorkerLink<'_>) -> anyhow::Result<()> {
         for slot in &mut slots {
             if slot.episode.is_none() && more_jobs {
                 match link.next_job() {
-                    Some(job) => {
-                        slot.episode = Some(start(setup, &mut slot.env, job, &mut skeleton)?)
-                    }
+                    Some(job) => match start(setup, &mut slot.env, job, &mut skeleton) {
+                        Ok(ep) => slot.episode = Some(ep),
+                        // the job's own result is the error, so the run stops with it
+                        Err(e) => {
+                            link.done(job, Err(e));
+                            return Ok(());
+                        }
+                    },
                     None => more_jobs = false,
                 }
             }
@@ -162,13 +167,20 @@ fn run_worker(setup: &Setup, link: &WorkerLink<'_>) -> anyhow::Result<()> {
             let Some(ep) = &mut slot.episode else {
                 continue;
             };
-            ep.timing.inference_secs_per_replan.push(answer.secs);
+            if answer.plan.is_some() {
+                ep.timing.inference_secs_per_replan.push(answer.secs);
+            }
             for (p, e) in ep.pending.drain(..).zip(&answer.encoded) {
                 ep.acc
                     .predicted_digit(&p.latent, e, &p.decoded, &p.observed);
             }
-            if let Some(plan) = answer.plan {
-                execute(setup, slot, plan, &mut skeleton)?;
+            if let Some(plan) = answer.plan
+                && let Err(e) = execute(setup, slot, plan, &mut skeleton)
+            {
+                if let Some(ep) = slot.episode.take() {
+                    link.done(ep.job, Err(e));
+                }
+                return Ok(());
             }
             let finished = slot
                 .episode
