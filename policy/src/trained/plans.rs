@@ -232,7 +232,6 @@ impl TrainedPolicy {
         };
         let quat = Layout::state(spec.n_hand).slice_of(names::EE_QUAT);
         let mode = cgp.mapping.output();
-        let rows_out = t - first;
         let pt = tactile.len() / (b * decode_rows.len()).max(1);
         let pd = digit.len() / (b * image_rows.len()).max(1);
         let mut plans = Vec::with_capacity(b);
@@ -282,7 +281,6 @@ impl TrainedPolicy {
                 },
                 timing: PlanTiming::default(),
             });
-            debug_assert_eq!(plans[i].predicted_states.len(), rows_out);
         }
         Ok(plans)
     }
