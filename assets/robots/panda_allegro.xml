@@ -61,7 +61,8 @@
         <geom material="digit360_housing"/>
         <default class="digit360_gel">
           <!-- The elastomer is soft: a low, slowly rising contact impedance lets an object
-               sink ~1 mm into the gel under ~1 N, which the simulated Digit360 image shows. -->
+               sink ~1 mm into the gel under ~1 N. The simulated Digit360 image does not use
+               this penetration: its gel model indents by force (env/src/tactile/digit360). -->
           <geom type="capsule" size="0.012 0.0062" pos="0 0 0.0307" material="digit360_gel"
                 solref="0.01 1" solimp="0.3 0.9 0.004"/>
         </default>

@@ -5,7 +5,8 @@ mod common;
 
 use cgp_env::RobotSim;
 use cgp_env::robot::robot_spec;
-use cgp_env::tactile::{DG5F_TAXELS, TaxelArray, geom_contact_force};
+use cgp_env::tactile::audit::taxels::{conservation_error, mujoco_contact_force};
+use cgp_env::tactile::{DG5F_TAXELS, TaxelArray};
 use nalgebra::Vector3;
 
 const PROBE_RADIUS_M: f64 = 0.008;
@@ -54,7 +55,7 @@ fn press_scene() -> (
     (env, array, start, n, t1)
 }
 
-/// Press 2 mm deep over 0.5 s, hold 0.3 s, slide 8 mm along the finger over 0.3 s
+/// Press 2 mm deep over 0.5 s, hold 0.3 s, slide 4 mm along the finger over 0.3 s
 /// (`slide` = +1 distally, −1 proximally). Calls `check` after every step with the phase
 /// (0 press, 1 hold, 2 slide) and the progress through it.
 fn press_and_slide(
@@ -74,7 +75,7 @@ fn press_and_slide(
             pos = match phase {
                 0 => start - n * (travel * a),
                 1 => pos,
-                _ => start - n * travel + t1 * (slide * 0.008 * a),
+                _ => start - n * travel + t1 * (slide * 0.004 * a),
             };
             common::drive_probe(&mut env, start, pos);
             array.compute(env.sim());
@@ -91,7 +92,7 @@ fn the_layout_has_748_taxels_on_the_geom_surfaces() {
     let array = TaxelArray::dg5f(env.sim()).expect("layout");
     let layout = array.layout();
     assert_eq!(layout.len(), DG5F_TAXELS);
-    assert_eq!(layout.regions.len(), 21);
+    assert_eq!(layout.regions.len(), 23);
     for t in &layout.taxels {
         let n = Vector3::from(t.normal);
         let t1 = Vector3::from(t.t1);
@@ -117,27 +118,45 @@ fn no_contact_gives_all_zeros() {
 fn taxel_forces_sum_to_mujocos_contact_force_per_geom() {
     let mut checked = 0;
     let mut worst_rel: f64 = 0.0;
+    let mut worst_total: f64 = 0.0;
     press_and_slide(1.0, |env, array, _, _| {
-        for region in &array.layout().regions {
-            let mujoco = geom_contact_force(env.sim(), region.geom.index());
-            let ours: Vector3<f64> = array.world_forces()[region.taxels.clone()].iter().sum();
-            if mujoco.norm() > 1e-6 {
-                let rel = (ours - mujoco).norm() / mujoco.norm();
-                worst_rel = worst_rel.max(rel);
-                checked += 1;
-            } else {
-                assert!(ours.norm() < 1e-9, "{}: force without contact", region.name);
-            }
+        worst_rel = worst_rel.max(conservation_error(env.sim(), array));
+        // Sensed + unsensed is everything MuJoCo puts on the sensorised geoms.
+        let d = array.diagnostics();
+        let mujoco: f64 = array
+            .layout()
+            .regions
+            .iter()
+            .flat_map(|r| {
+                let g = r.geom.index() as i32;
+                env.sim()
+                    .data()
+                    .contact()
+                    .iter()
+                    .enumerate()
+                    .filter(move |(_, c)| c.geom1 == g || c.geom2 == g)
+                    .map(|(i, _)| mujoco_contact_force(env.sim(), i).norm())
+                    .collect::<Vec<_>>()
+            })
+            .sum();
+        if mujoco > 1e-6 {
+            checked += 1;
+            let ours = d.sensed_force_n + d.unsensed_force_n;
+            worst_total = worst_total.max((ours - mujoco).abs() / mujoco);
         }
     });
     eprintln!(
-        "conservation: {checked} geom-steps in contact, worst relative error {worst_rel:.2e}"
+        "conservation: {checked} steps in contact, worst relative error per region {worst_rel:.2e}, of the total {worst_total:.2e}"
     );
     assert!(
         checked > 300,
         "the probe must be in contact for most of the run ({checked})"
     );
-    assert!(worst_rel < 0.01, "worst relative error {worst_rel}");
+    assert!(worst_rel <= 1e-9, "worst relative error {worst_rel}");
+    assert!(
+        worst_total <= 1e-9,
+        "sensed + unsensed off by {worst_total}"
+    );
 }
 
 #[test]

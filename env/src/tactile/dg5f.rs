@@ -3,11 +3,18 @@
 //!
 //! | region | geom | grid | taxels |
 //! | --- | --- | --- | --- |
-//! | palm | `rl_dg_palm_col_a`, +x face | 12 × 14 | 168 |
+//! | palm | `rl_dg_palm_col_a`, exposed part of the +x face | spread evenly | PALM |
+//! | thenar | `rl_dg_1_1_col` (thumb metacarpal block), exposed part of its +x face | spread evenly | THENAR |
+//! | hypothenar | `rl_dg_5_1_col` (little-finger metacarpal block), exposed part of its +x face | spread evenly | HYPOTHENAR |
 //! | each finger, proximal phalanx | `rl_dg_<f>_2_col` | 9 × 4 over 120° | 36 |
 //! | each finger, middle phalanx | `rl_dg_<f>_3_col` | 9 × 4 over 120° | 36 |
 //! | each finger, distal phalanx | `rl_dg_<f>_4_col` | 6 × 4 over 120° | 24 |
 //! | each finger, fingertip pad | `rl_dg_<f>_tip_col`, over 80 % of the cap | 5 × 4 over 120° | 20 |
+//!
+//! The palm surface is three geoms: the thumb's and the little finger's metacarpal blocks
+//! stand proud of the palm box and hide part of its face (and sweep over more of it as
+//! they move), so the 168 palm taxels lie on the exposed parts of all three, in proportion
+//! to their exposed areas ([`super::exposure`]).
 //!
 //! 168 + 5 × (36 + 36 + 24 + 20) = 748. The inner side is the link's +x for fingers 2–5
 //! and the palm, and +z for the thumb, whose links extend along +y (assets/robots/README.md).
@@ -17,11 +24,19 @@ use super::layout::{Patch, RegionSpec};
 /// Taxels of the DG-5F array.
 pub const DG5F_TAXELS: usize = 748;
 
+/// The palm's regions: name, geom, taxels (168 in all).
+const PALM: [(&str, &str, usize); 3] = [
+    ("palm", "rl_dg_palm_col_a", 84),
+    ("palm_thenar", "rl_dg_1_1_col", 24),
+    ("palm_hypothenar", "rl_dg_5_1_col", 60),
+];
+
+/// Phalanx name, link suffix, taxels, and how far onto the distal cap the patch runs.
 const PHALANX: [(&str, &str, usize, f64); 4] = [
-    ("proximal", "2", 9, 0.0),
-    ("middle", "3", 9, 0.0),
-    ("distal", "4", 6, 0.0),
-    ("tip", "tip", 5, 0.8),
+    ("proximal", "2", 36, 0.0),
+    ("middle", "3", 36, 0.0),
+    ("distal", "4", 24, 0.0),
+    ("tip", "tip", 20, 0.8),
 ];
 
 const FINGERS: [(&str, usize); 5] = [
@@ -53,20 +68,23 @@ fn names() -> &'static [(String, String)] {
 /// The region specs of the DG-5F array, palm first, then thumb to little finger,
 /// proximal to tip.
 pub fn dg5f_regions() -> Vec<RegionSpec> {
-    let mut specs = vec![RegionSpec {
-        name: "palm",
-        geom: "rl_dg_palm_col_a",
-        inner_dir_body: [1.0, 0.0, 0.0],
-        distal_dir_body: [0.0, 0.0, 1.0],
-        patch: Patch::BoxFace { rows: 12, cols: 14 },
-    }];
+    let mut specs: Vec<RegionSpec> = PALM
+        .iter()
+        .map(|&(name, geom, count)| RegionSpec {
+            name,
+            geom,
+            inner_dir_body: [1.0, 0.0, 0.0],
+            distal_dir_body: [0.0, 0.0, 1.0],
+            patch: Patch::ExposedFace { count },
+        })
+        .collect();
     for (i, &(_, f)) in FINGERS.iter().enumerate() {
         let (inner, distal) = if f == 1 {
             ([0.0, 0.0, 1.0], [0.0, 1.0, 0.0])
         } else {
             ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0])
         };
-        for (j, &(_, _, rows, distal_cap)) in PHALANX.iter().enumerate() {
+        for (j, &(_, _, count, distal_cap)) in PHALANX.iter().enumerate() {
             let (name, geom) = &names()[i * PHALANX.len() + j];
             specs.push(RegionSpec {
                 name,
@@ -74,8 +92,7 @@ pub fn dg5f_regions() -> Vec<RegionSpec> {
                 inner_dir_body: inner,
                 distal_dir_body: distal,
                 patch: Patch::Capsule {
-                    rows,
-                    cols: 4,
+                    count,
                     span_deg: 120.0,
                     distal_cap,
                 },
@@ -92,13 +109,14 @@ mod tests {
     #[test]
     fn the_spec_counts_748_taxels() {
         let specs = dg5f_regions();
-        assert_eq!(specs.len(), 21);
+        assert_eq!(specs.len(), 23);
+        assert_eq!(PALM.iter().map(|p| p.2).sum::<usize>(), 168);
         assert_eq!(
             specs.iter().map(RegionSpec::count).sum::<usize>(),
             DG5F_TAXELS
         );
-        assert_eq!(specs[1].name, "thumb_proximal");
-        assert_eq!(specs[1].geom, "rl_dg_1_2_col");
-        assert_eq!(specs[20].geom, "rl_dg_5_tip_col");
+        assert_eq!(specs[3].name, "thumb_proximal");
+        assert_eq!(specs[3].geom, "rl_dg_1_2_col");
+        assert_eq!(specs[22].geom, "rl_dg_5_tip_col");
     }
 }

@@ -3,26 +3,34 @@
 //! taxel's frame) from MuJoCo's contacts on the sensorised geoms; the simulated Digit360
 //! fingertips ([`digit360`]) render RGB tactile images.
 //!
-//! **Physics gives the magnitude, geometry the spread.** For each contact on a
-//! sensorised geom, the contact force that geom receives (`mj_contactForce`, rotated to
-//! world) is split over the taxels of that geom with weights from the shape actually
-//! touching it: a taxel's weight is how deep it sits inside the other shape's surface
-//! inflated by the skin thickness, `max(0, skin − sdf_other(taxel))`, with analytic signed
-//! distances for MuJoCo's primitives. For shapes without one (meshes, flex) the other
-//! surface is approximated by its tangent plane at the contact, within a 5 mm radius.
-//! When no taxel is within the skin (a contact between two taxels of a coarse grid), the
-//! nearest taxel takes the whole force. The weights are normalised per contact, so the
-//! taxel forces of each geom sum exactly to the contact force it receives.
+//! **Physics gives the magnitude, geometry the spread.** Each contact's force on a
+//! sensorised geom (`mj_contactForce`, rotated to world) goes to the taxels of the skin
+//! that covers the contact's location ([`spread`]): weighted by how deep each taxel sits
+//! inside the touching shape's surface inflated by the skin thickness, with the touching
+//! surface found by MuJoCo's own ray queries for every geom type, meshes and flex
+//! included ([`query`]). The weights of each contact sum to one, so a region's taxels sum
+//! exactly to the force of its sensed contacts.
+//!
+//! **Only skin senses.** The skin covers the inner surfaces of the fingers and the palm
+//! (the 748 taxels of [`dg5f`]). A contact off every patch of its geom (the back or the
+//! side of a finger, the back of the palm) registers nothing; its force is reported in
+//! [`TactileDiagnostics::unsensed_force_n`], and a contact on a hand geom with no skin at
+//! all (knuckle housings, the wrist) in [`TactileDiagnostics::bare_force_n`].
 //!
 //! **Sign convention.** The normal component is compressive-positive (`−f·n` for the force
-//! `f` on the hand and the outward normal `n`); shear is `f·t1`, `f·t2`, with `t1` along
-//! the finger towards the tip. No contact gives exact zeros. The optional noise model
-//! ([`NoiseConfig`], off by default) adds zero-mean Gaussian noise to every component.
+//! `f` on the hand and the outward normal `n`) and never negative ([`spread`] shows why);
+//! shear is `f·t1`, `f·t2`, with `t1` along the finger towards the tip. No contact gives
+//! exact zeros. The optional noise model ([`NoiseConfig`], off by default) adds zero-mean
+//! Gaussian noise to every component.
 
+pub mod audit;
 pub mod dg5f;
 pub mod digit360;
+mod exposure;
 pub mod layout;
+pub mod query;
 mod sdf;
+pub mod spread;
 
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
@@ -34,10 +42,38 @@ pub use layout::{LayoutError, Patch, Region, RegionSpec, Taxel, TaxelLayout};
 
 use crate::sim::Sim;
 use layout::geom_pose;
-use sdf::Shape;
+use query::Surface;
+use spread::{ContactOnSkin, Spread, WorldTaxel};
 
-/// Radius of the tangent-plane fallback around the contact point, m.
-const FALLBACK_RADIUS_M: f64 = 0.005;
+/// Where the contact force on the hand went in the last [`TaxelArray::compute`].
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct TactileDiagnostics {
+    /// Sum of the force magnitudes of the contacts on the skin, N.
+    pub sensed_force_n: f64,
+    /// Sum of the force magnitudes of contacts on sensorised geoms but off their skin, N.
+    pub unsensed_force_n: f64,
+    /// Sum of the force magnitudes of contacts on hand geoms that carry no skin, N.
+    pub bare_force_n: f64,
+    /// Contacts on the skin.
+    pub sensed_contacts: usize,
+    /// Contacts on sensorised geoms but off their skin.
+    pub unsensed_contacts: usize,
+    /// Sensed contacts whose other shape has no ray query (spread by distance only).
+    pub unmodelled_contacts: usize,
+}
+
+/// One contact on a sensorised geom, as the array read it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ContactReading {
+    /// Index into `mjData.contact`.
+    pub contact: usize,
+    /// The region of the sensorised side.
+    pub region: usize,
+    /// The force on the sensorised geom, N, world frame.
+    pub force_world_n: [f64; 3],
+    /// Whether it landed on the skin.
+    pub sensed: bool,
+}
 
 /// Sensor noise, off unless configured.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -74,6 +110,15 @@ pub struct TaxelArray {
     layout: TaxelLayout,
     /// Region of each geom id, if sensorised.
     region_of_geom: Vec<Option<usize>>,
+    /// Whether each geom id belongs to the hand (same kinematic tree as the skin).
+    hand_geom: Vec<bool>,
+    diagnostics: TactileDiagnostics,
+    readings: Vec<ContactReading>,
+    /// Per region: world taxels of this step (filled on first use).
+    world_taxels: Vec<Vec<WorldTaxel>>,
+    /// Gap cache of the (region, other surface) pair of the contacts being spread.
+    gap_pair: Option<(usize, Surface)>,
+    gaps: Vec<f64>,
     config: TactileConfig,
     /// Force on the hand at each taxel, world frame.
     world: Vec<Vector3<f64>>,
@@ -94,11 +139,25 @@ impl TaxelArray {
         config: TactileConfig,
     ) -> Result<Self, LayoutError> {
         let layout = TaxelLayout::generate(sim, specs)?;
-        let mut region_of_geom = vec![None; sim.model().ffi().ngeom as usize];
+        let model = sim.model();
+        let ngeom = model.ffi().ngeom as usize;
+        let mut region_of_geom = vec![None; ngeom];
         for (r, region) in layout.regions.iter().enumerate() {
             region_of_geom[region.geom.index()] = Some(r);
         }
+        let roots: Vec<i32> = layout
+            .regions
+            .iter()
+            .map(|r| model.body_rootid()[model.geom_bodyid()[r.geom.index()] as usize])
+            .collect();
+        let hand_geom = (0..ngeom)
+            .map(|g| {
+                let body = model.geom_bodyid()[g] as usize;
+                body != 0 && roots.contains(&model.body_rootid()[body])
+            })
+            .collect();
         let n = layout.len();
+        let n_regions = layout.regions.len();
         let rng = config
             .noise
             .as_ref()
@@ -106,6 +165,12 @@ impl TaxelArray {
         Ok(Self {
             layout,
             region_of_geom,
+            hand_geom,
+            diagnostics: TactileDiagnostics::default(),
+            readings: Vec::new(),
+            world_taxels: vec![Vec::new(); n_regions],
+            gap_pair: None,
+            gaps: Vec::new(),
             config,
             world: vec![Vector3::zeros(); n],
             output: vec![[0.0; 3]; n],
@@ -137,6 +202,43 @@ impl TaxelArray {
         &self.world
     }
 
+    /// Whether geom `g` belongs to the hand (the kinematic tree that carries the skin).
+    pub fn is_hand_geom(&self, g: usize) -> bool {
+        self.hand_geom.get(g).copied().unwrap_or(false)
+    }
+
+    /// Whether a contact at `p` (world) with outward normal `n` on geom `g` lies on the
+    /// skin, by the coverage rule of [`spread`] (taken at friction 1, i.e. 45°) with the
+    /// cover radius scaled by `margin` (1: the rule itself).
+    pub fn on_skin(
+        &self,
+        sim: &Sim,
+        g: usize,
+        p: &Vector3<f64>,
+        n: &Vector3<f64>,
+        margin: f64,
+    ) -> bool {
+        let Some(region) = self.region_of_geom.get(g).copied().flatten() else {
+            return false;
+        };
+        let r = &self.layout.regions[region];
+        let (pg, rg) = geom_pose(sim.data().geom_xpos()[g], &sim.data().geom_xmat()[g]);
+        self.layout.taxels[r.taxels.clone()].iter().any(|t| {
+            (rg * Vector3::from(t.normal)).dot(n) >= std::f64::consts::FRAC_1_SQRT_2
+                && (pg + rg * Vector3::from(t.pos) - p).norm() <= r.cover_radius_m * margin
+        })
+    }
+
+    /// Where the contact force went in the last [`TaxelArray::compute`].
+    pub fn diagnostics(&self) -> &TactileDiagnostics {
+        &self.diagnostics
+    }
+
+    /// Every contact on a sensorised geom in the last [`TaxelArray::compute`].
+    pub fn readings(&self) -> &[ContactReading] {
+        &self.readings
+    }
+
     /// Restarts the noise stream (call at episode reset).
     pub fn reset_noise(&mut self, seed: u64) {
         if let Some(noise) = &mut self.config.noise {
@@ -149,22 +251,38 @@ impl TaxelArray {
     /// a step (the contact forces are those of the last constraint solve).
     pub fn compute(&mut self, sim: &Sim) -> &[[f64; 3]] {
         self.world.iter_mut().for_each(|f| *f = Vector3::zeros());
+        self.world_taxels.iter_mut().for_each(Vec::clear);
+        self.diagnostics = TactileDiagnostics::default();
+        self.readings.clear();
+        self.gap_pair = None;
         let data = sim.data();
         for (i, contact) in data.contact().iter().enumerate() {
-            let sides = [
-                (contact.geom1, contact.geom2, -1.0),
-                (contact.geom2, contact.geom1, 1.0),
-            ];
+            let sides = Surface::of_contact(contact.geom, contact.flex);
             let mut force = None;
-            for (geom, other, sign) in sides {
-                let Some(region) = usize::try_from(geom)
-                    .ok()
-                    .and_then(|g| self.region_of_geom.get(g).copied().flatten())
-                else {
+            for s in 0..2 {
+                let Some(Surface::Geom(geom)) = sides[s] else {
                     continue;
                 };
-                let f = *force.get_or_insert_with(|| contact_force_world(sim, i));
-                self.spread(sim, region, other, i, f * sign);
+                let Some(other) = sides[1 - s] else { continue };
+                let region = self.region_of_geom.get(geom).copied().flatten();
+                if region.is_none() && !self.hand_geom.get(geom).copied().unwrap_or(false) {
+                    continue;
+                }
+                // The force on side 1 is +F along the frame normal (side 0 → side 1).
+                let f1 = *force.get_or_insert_with(|| contact_force_world(sim, i));
+                let on_geom = if s == 1 { f1 } else { -f1 };
+                let Some(region) = region else {
+                    self.diagnostics.bare_force_n += on_geom.norm();
+                    continue;
+                };
+                let n = Vector3::new(contact.frame[0], contact.frame[1], contact.frame[2]);
+                let skin_contact = ContactOnSkin {
+                    pos: Vector3::from(contact.pos),
+                    normal: if s == 0 { n } else { -n },
+                    mu: contact.friction[0],
+                    other,
+                };
+                self.spread(sim, region, i, &skin_contact, on_geom);
             }
         }
         self.project(sim);
@@ -172,68 +290,64 @@ impl TaxelArray {
         &self.output
     }
 
-    /// Splits `force` (on the region's geom, world) over the region's taxels.
+    /// Adds `force` (on the region's geom, world) to the region's taxels, or to the
+    /// unsensed total when the contact is off the skin.
     fn spread(
         &mut self,
         sim: &Sim,
         region: usize,
-        other: i32,
         contact: usize,
+        at: &ContactOnSkin,
         force: Vector3<f64>,
     ) {
-        let data = sim.data();
-        let model = sim.model();
-        let c = &data.contact()[contact];
         let r = &self.layout.regions[region];
-        let g = r.geom.index();
-        let (pg, rg) = geom_pose(data.geom_xpos()[g], &data.geom_xmat()[g]);
-        let taxels = &self.layout.taxels[r.taxels.clone()];
-        let points: Vec<Vector3<f64>> = taxels
-            .iter()
-            .map(|t| pg + rg * Vector3::from(t.pos))
-            .collect();
-        let skin = self.config.skin_m;
-        let shape = usize::try_from(other).ok().and_then(|o| {
-            Shape::of(model.geom_type()[o], model.geom_size()[o])
-                .map(|s| (s, geom_pose(data.geom_xpos()[o], &data.geom_xmat()[o])))
-        });
-        let contact_pos = Vector3::from(c.pos);
-        self.weights.clear();
-        match shape {
-            Some((shape, (po, ro))) => {
-                let inv = ro.inverse();
-                self.weights.extend(
-                    points
-                        .iter()
-                        .map(|x| (skin - shape.distance(&(inv * (x - po)))).max(0.0)),
-                );
-            }
-            None => {
-                // Tangent plane of the other surface at the contact, facing this geom.
-                let n = Vector3::new(c.frame[0], c.frame[1], c.frame[2]);
-                let outward = if c.geom1 == r.geom.index() as i32 {
-                    -n
-                } else {
-                    n
-                };
-                self.weights.extend(points.iter().map(|x| {
-                    let d = (x - contact_pos).dot(&outward);
-                    let lateral2 = ((x - contact_pos) - outward * d).norm_squared();
-                    (skin - d).max(0.0) * (1.0 - lateral2 / FALLBACK_RADIUS_M.powi(2)).max(0.0)
-                }));
-            }
+        if self.world_taxels[region].is_empty() {
+            let g = r.geom.index();
+            let (pg, rg) = geom_pose(sim.data().geom_xpos()[g], &sim.data().geom_xmat()[g]);
+            self.world_taxels[region] = self.layout.taxels[r.taxels.clone()]
+                .iter()
+                .map(|t| WorldTaxel {
+                    pos: pg + rg * Vector3::from(t.pos),
+                    normal: rg * Vector3::from(t.normal),
+                })
+                .collect();
         }
-        let total: f64 = self.weights.iter().sum();
-        if total > 0.0 {
-            for (k, w) in self.weights.iter().enumerate() {
-                self.world[r.taxels.start + k] += force * (w / total);
+        if self.gap_pair != Some((region, at.other)) {
+            self.gap_pair = Some((region, at.other));
+            self.gaps.clear();
+            self.gaps.resize(r.taxels.len(), f64::NAN);
+        }
+        let outcome = spread::weights(
+            sim,
+            &self.world_taxels[region],
+            at,
+            r.cover_radius_m,
+            self.config.skin_m,
+            &mut self.gaps,
+            &mut self.weights,
+        );
+        let sensed = outcome != Spread::Unsensed;
+        self.readings.push(ContactReading {
+            contact,
+            region,
+            force_world_n: force.into(),
+            sensed,
+        });
+        let d = &mut self.diagnostics;
+        if !sensed {
+            d.unsensed_force_n += force.norm();
+            d.unsensed_contacts += 1;
+            return;
+        }
+        d.sensed_force_n += force.norm();
+        d.sensed_contacts += 1;
+        if outcome == Spread::SensedWithoutGeometry {
+            d.unmodelled_contacts += 1;
+        }
+        for (k, w) in self.weights.iter().enumerate() {
+            if *w > 0.0 {
+                self.world[r.taxels.start + k] += force * *w;
             }
-        } else if let Some(nearest) = (0..points.len()).min_by(|&a, &b| {
-            (points[a] - contact_pos)
-                .norm_squared()
-                .total_cmp(&(points[b] - contact_pos).norm_squared())
-        }) {
-            self.world[r.taxels.start + nearest] += force;
         }
     }
 

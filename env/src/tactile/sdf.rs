@@ -37,6 +37,33 @@ impl Shape {
         })
     }
 
+    /// Points on the surface with their outward normals (shape frame), one per side: the
+    /// six face centres of a box, four around the middle and the two ends of a capsule or
+    /// cylinder, the six axis points of a sphere or ellipsoid; none for a plane.
+    pub(crate) fn probe_points(&self) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+        let axes = [
+            Vector3::x(),
+            -Vector3::x(),
+            Vector3::y(),
+            -Vector3::y(),
+            Vector3::z(),
+            -Vector3::z(),
+        ];
+        let at = |extent: [f64; 3]| {
+            axes.iter()
+                .map(|a| (a.component_mul(&Vector3::from(extent)), *a))
+                .collect()
+        };
+        match *self {
+            Self::Sphere(r) => at([r; 3]),
+            Self::Capsule(r, h) => at([r, r, h + r]),
+            Self::Cylinder(r, h) => at([r, r, h]),
+            Self::Box(half) => at(half),
+            Self::Ellipsoid(s) => at(s),
+            Self::Plane => Vec::new(),
+        }
+    }
+
     /// Signed distance from `p` (in the shape's frame) to the surface.
     pub(crate) fn distance(&self, p: &Vector3<f64>) -> f64 {
         match *self {

@@ -1,0 +1,495 @@
+//! Simulated Digit360 fingertip images: an RGB image per sensor of the hemispherical
+//! elastomer, seen from the sensor's internal fisheye camera.
+//!
+//! Each frame, for every sensor:
+//! 1. MuJoCo's contacts on the `digit360_<f>_gel` capsule are grouped by the object they
+//!    touch (a geom of any type, or a flex), summing each group's normal and tangential
+//!    force (`mj_contactForce`).
+//! 2. For the pixels whose gel point lies near the contact, the touching surface is found
+//!    by MuJoCo's own ray queries along the gel normal ([`crate::tactile::query`]):
+//!    primitives, meshes, height fields and flex alike. An object without a ray query is
+//!    drawn as a point load at the contact and counted in [`Digit360Reading::unmodelled`].
+//! 3. The gel model ([`gel`]) presses that surface in until the elastic layer carries the
+//!    group's normal force: the indentation follows the force and the object's shape,
+//!    never its mass or MuJoCo's contact softness. The tangential force shears the layer.
+//! 4. The indentation is smoothed by a Gaussian (the elastomer spreads a load), turned
+//!    into surface normals and shaded under the eight LEDs; a printed dot field on the gel
+//!    moves with the shear ([`shade`]).
+//!
+//! No contact reproduces the background exactly; the output is deterministic.
+
+mod gel;
+mod optics;
+mod shade;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::SimError;
+use crate::ids::{GeomId, SiteId};
+use crate::rotation::rotation_from_xmat;
+use crate::sim::Sim;
+
+use super::contact_force_world;
+use super::layout::geom_pose;
+use super::query::{Surface, normal_gap, supported};
+use super::sdf::Shape;
+use optics::GelPixel;
+use shade::{GelState, gaussian_blur};
+
+/// Image, optics and gel settings of the simulated Digit360.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Digit360Config {
+    /// Image width, px.
+    pub width: usize,
+    /// Image height, px.
+    pub height: usize,
+    /// Fisheye field of view across the image circle, degrees (the dome needs > 180).
+    pub fov_deg: f64,
+    /// Elastomer smoothing: Gaussian σ in pixels.
+    pub blur_sigma_px: f64,
+    /// Indentation that saturates the shading, m.
+    pub depth_scale_m: f64,
+    /// Young's modulus of the gel, Pa (soft silicone: 0.1–1 MPa).
+    pub gel_modulus_pa: f64,
+    /// Elastic layer thickness, m (the Digit360's gel is 7.6 mm thick at the dome's base).
+    pub gel_thickness_m: f64,
+    /// Spacing of the printed dots that show shear, px (0: no dots).
+    pub marker_spacing_px: f64,
+}
+
+impl Default for Digit360Config {
+    fn default() -> Self {
+        Self {
+            width: 72,
+            height: 72,
+            fov_deg: 200.0,
+            blur_sigma_px: 1.2,
+            depth_scale_m: 0.0015,
+            gel_modulus_pa: 0.5e6,
+            gel_thickness_m: 0.0076,
+            marker_spacing_px: 4.0,
+        }
+    }
+}
+
+impl Digit360Config {
+    /// The layer's normal stiffness per area, `E / h`, Pa/m.
+    pub fn normal_stiffness_pa_per_m(&self) -> f64 {
+        self.gel_modulus_pa / self.gel_thickness_m
+    }
+
+    /// The layer's shear stiffness per area, `G / h` with `G = E / 3`, Pa/m.
+    pub fn shear_stiffness_pa_per_m(&self) -> f64 {
+        self.normal_stiffness_pa_per_m() / 3.0
+    }
+}
+
+/// A bad Digit360 setting, naming the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Digit360Error {
+    /// A sensor's geom or site is missing.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// An out-of-range setting.
+    #[error("digit360 config: {field} = {value} is invalid: {rule}")]
+    BadConfig {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The rule.
+        rule: &'static str,
+    },
+    /// The gel geom is not a capsule.
+    #[error("digit360 sensor {sensor}: gel geom must be a capsule")]
+    GelNotCapsule {
+        /// The sensor.
+        sensor: String,
+    },
+}
+
+/// Sensor names on the Allegro, in the order of the tactile observation.
+pub const DIGIT360_FINGERS: [&str; 4] = ["index", "middle", "ring", "thumb"];
+
+/// Pixels whose gel point lies within this distance of a contact are ray-cast, m.
+const SEARCH_RADIUS_M: f64 = 0.011;
+/// The gap ray starts this far outside the gel, m (deeper than any indentation).
+const GAP_REACH_M: f64 = 0.006;
+/// Deepest overlap the gap ray looks for, m.
+const GAP_INSIDE_M: f64 = 0.01;
+/// The shear field's edge is smoothed by this fraction of the depth blur.
+const SHEAR_EDGE_BLUR: f64 = 0.5;
+/// Tip radius of the point load used for an object without a ray query, m.
+const POINT_LOAD_RADIUS_M: f64 = 0.001;
+
+/// What one sensor felt in the last frame.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Digit360Reading {
+    /// Total normal force on the gel, N.
+    pub normal_force_n: f64,
+    /// Magnitude of the total tangential force on the gel, N.
+    pub shear_force_n: f64,
+    /// Deepest indentation, m (before smoothing).
+    pub max_depth_m: f64,
+    /// Gel area in contact, m².
+    pub contact_area_m2: f64,
+    /// Objects touching the gel.
+    pub objects: usize,
+    /// Objects without a ray query, drawn as a point load.
+    pub unmodelled: usize,
+}
+
+#[derive(Debug, Clone)]
+struct Sensor {
+    gel: GeomId,
+    lens: SiteId,
+}
+
+/// The contacts of one gel with one object, summed.
+#[derive(Debug, Clone)]
+struct Group {
+    other: Surface,
+    normal_n: f64,
+    /// Tangential force on the gel, world.
+    tangential: Vector3<f64>,
+    /// Force-weighted contact point, world (divide by `normal_n`).
+    pos_weighted: Vector3<f64>,
+}
+
+/// The four simulated Digit360 sensors of a hand.
+#[derive(Debug, Clone)]
+pub struct Digit360Array {
+    config: Digit360Config,
+    sensors: Vec<Sensor>,
+    /// The undeformed gel seen through each pixel.
+    pixels: Vec<Option<GelPixel>>,
+    inside: Vec<bool>,
+    background: Vec<u8>,
+    image: Vec<u8>,
+    depth: Vec<f64>,
+    shift: [Vec<f64>; 2],
+    /// Shear displacement per pixel, lens frame.
+    shear: Vec<Vector3<f64>>,
+    scratch: Vec<f64>,
+    readings: Vec<Digit360Reading>,
+}
+
+impl Digit360Array {
+    /// The Allegro's four sensors (`digit360_<finger>_gel` / `_lens`).
+    ///
+    /// # Errors
+    /// [`Digit360Error`] naming a missing element or a bad setting.
+    pub fn allegro(sim: &Sim, config: Digit360Config) -> Result<Self, Digit360Error> {
+        validate(&config)?;
+        let mut sensors = Vec::new();
+        let mut gel_shape = None;
+        for finger in DIGIT360_FINGERS {
+            let gel = sim.geom_id(&format!("digit360_{finger}_gel"))?;
+            let lens = sim.site_id(&format!("digit360_{finger}_lens"))?;
+            let g = gel.index();
+            let Some(Shape::Capsule(radius, half)) =
+                Shape::of(sim.model().geom_type()[g], sim.model().geom_size()[g])
+            else {
+                return Err(Digit360Error::GelNotCapsule {
+                    sensor: finger.to_owned(),
+                });
+            };
+            gel_shape.get_or_insert((radius, half, lens_offset(sim, gel, lens)));
+            sensors.push(Sensor { gel, lens });
+        }
+        let (radius, half, lens_z) = gel_shape.unwrap_or((0.012, 0.0062, -0.0062));
+        let rays = optics::fisheye_rays(&config);
+        let pixels = optics::gel_pixels(&config, &rays, radius, half, lens_z);
+        let n = config.width * config.height;
+        let mut array = Self {
+            sensors,
+            inside: rays.iter().map(Option::is_some).collect(),
+            pixels,
+            background: vec![0; n * 3],
+            image: vec![0; DIGIT360_FINGERS.len() * n * 3],
+            depth: vec![0.0; n],
+            shift: [vec![0.0; n], vec![0.0; n]],
+            shear: vec![Vector3::zeros(); n],
+            scratch: vec![0.0; n],
+            readings: vec![Digit360Reading::default(); DIGIT360_FINGERS.len()],
+            config,
+        };
+        let mut background = vec![0; n * 3];
+        array.shade_into(&mut background);
+        array.background = background;
+        Ok(array)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Digit360Config {
+        &self.config
+    }
+
+    /// The no-contact frame of one sensor, `height × width × 3`.
+    pub fn background(&self) -> &[u8] {
+        &self.background
+    }
+
+    /// Renders all sensors: `4 × height × width × 3` RGB bytes, sensors in
+    /// [`DIGIT360_FINGERS`] order, rows top first.
+    pub fn render(&mut self, sim: &Sim) -> &[u8] {
+        let frame = self.config.width * self.config.height * 3;
+        let mut image = std::mem::take(&mut self.image);
+        for s in 0..self.sensors.len() {
+            self.readings[s] = self.gel_state(sim, s);
+            self.shade_into(&mut image[s * frame..(s + 1) * frame]);
+        }
+        self.image = image;
+        &self.image
+    }
+
+    /// What each sensor felt in the last [`Digit360Array::render`], in
+    /// [`DIGIT360_FINGERS`] order.
+    pub fn readings(&self) -> &[Digit360Reading] {
+        &self.readings
+    }
+
+    /// The last smoothed indentation map of the sensor rendered last, m.
+    pub fn depth(&self) -> &[f64] {
+        &self.depth
+    }
+
+    /// Where a world point projects in sensor `s`'s image, in pixels (x right, y down).
+    /// `None` when the point is outside the field of view or `s` is not a sensor index.
+    pub fn project(&self, sim: &Sim, s: usize, point_world: &Vector3<f64>) -> Option<(f64, f64)> {
+        let (origin, rotation) = site_pose(sim, self.sensors.get(s)?.lens);
+        optics::project_dir(&self.config, &(rotation.inverse() * (point_world - origin)))
+    }
+
+    /// The contacts of sensor `s`'s gel, grouped by the object touched (in contact order).
+    fn groups(&self, sim: &Sim, s: usize) -> Vec<Group> {
+        let gel = self.sensors[s].gel.index();
+        let mut groups: Vec<Group> = Vec::new();
+        for (i, c) in sim.data().contact().iter().enumerate() {
+            let sides = Surface::of_contact(c.geom, c.flex);
+            let Some(side) = (0..2).find(|&k| sides[k] == Some(Surface::Geom(gel))) else {
+                continue;
+            };
+            let Some(other) = sides[1 - side] else {
+                continue;
+            };
+            let f1 = contact_force_world(sim, i);
+            let on_gel = if side == 1 { f1 } else { -f1 };
+            let n = Vector3::new(c.frame[0], c.frame[1], c.frame[2]);
+            let outward = if side == 0 { n } else { -n };
+            let normal_n = (-on_gel.dot(&outward)).max(0.0);
+            let tangential = on_gel - outward * on_gel.dot(&outward);
+            let pos = Vector3::from(c.pos);
+            match groups.iter_mut().find(|g| g.other == other) {
+                Some(g) => {
+                    g.normal_n += normal_n;
+                    g.tangential += tangential;
+                    g.pos_weighted += pos * normal_n;
+                }
+                None => groups.push(Group {
+                    other,
+                    normal_n,
+                    tangential,
+                    pos_weighted: pos * normal_n,
+                }),
+            }
+        }
+        groups
+    }
+
+    /// Computes sensor `s`'s indentation and shear, smoothed, into the buffers.
+    fn gel_state(&mut self, sim: &Sim, s: usize) -> Digit360Reading {
+        self.depth.fill(0.0);
+        self.shear.fill(Vector3::zeros());
+        self.shift.iter_mut().for_each(|v| v.fill(0.0));
+        let groups = self.groups(sim, s);
+        let mut reading = Digit360Reading {
+            objects: groups.len(),
+            ..Digit360Reading::default()
+        };
+        if groups.is_empty() {
+            return reading;
+        }
+        let (origin, rotation) = site_pose(sim, self.sensors[s].lens);
+        let inv = rotation.inverse();
+        let k_n = self.config.normal_stiffness_pa_per_m();
+        let mut tangential_total = Vector3::zeros();
+        let mut gaps: Vec<(f64, f64, usize)> = Vec::new();
+        for g in &groups {
+            reading.normal_force_n += g.normal_n;
+            tangential_total += g.tangential;
+            if g.normal_n <= 0.0 {
+                continue;
+            }
+            let centre = inv * (g.pos_weighted / g.normal_n - origin);
+            let modelled = supported(sim, g.other);
+            gaps.clear();
+            for (k, px) in self.pixels.iter().enumerate() {
+                let Some(px) = px else { continue };
+                let lateral = (px.point - centre).norm();
+                if lateral > SEARCH_RADIUS_M {
+                    continue;
+                }
+                let gap = if modelled {
+                    normal_gap(
+                        sim,
+                        g.other,
+                        &(origin + rotation * px.point),
+                        &(rotation * px.normal),
+                        GAP_REACH_M,
+                        GAP_INSIDE_M,
+                    )
+                    .ok()
+                    .flatten()
+                } else {
+                    Some(lateral * lateral / (2.0 * POINT_LOAD_RADIUS_M))
+                };
+                if let Some(gap) = gap {
+                    gaps.push((gap, px.area_m2, k));
+                }
+            }
+            if gaps.is_empty() {
+                // The rays found no surface near the contact (an edge grazing the gel):
+                // draw the load as a point at the contact.
+                for (k, px) in self.pixels.iter().enumerate() {
+                    let Some(px) = px else { continue };
+                    let lateral = (px.point - centre).norm();
+                    if lateral <= SEARCH_RADIUS_M {
+                        gaps.push((
+                            lateral * lateral / (2.0 * POINT_LOAD_RADIUS_M),
+                            px.area_m2,
+                            k,
+                        ));
+                    }
+                }
+                reading.unmodelled += 1;
+            } else if !modelled {
+                reading.unmodelled += 1;
+            }
+            gaps.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
+            let sorted: Vec<(f64, f64)> = gaps.iter().map(|&(g, a, _)| (g, a)).collect();
+            let Some(approach) = gel::approach(&sorted, g.normal_n, k_n) else {
+                continue;
+            };
+            let mut area = 0.0;
+            let mut pressed = Vec::new();
+            for &(gap, a, k) in &gaps {
+                let u = approach - gap;
+                if u <= 0.0 {
+                    break;
+                }
+                self.depth[k] += u;
+                area += a;
+                pressed.push(k);
+            }
+            reading.contact_area_m2 += area;
+            if area > 0.0 {
+                let t_lens = inv * g.tangential;
+                let mut d = t_lens / (self.config.shear_stiffness_pa_per_m() * area);
+                if d.norm() > gel::MAX_SHEAR_M {
+                    d *= gel::MAX_SHEAR_M / d.norm();
+                }
+                for k in pressed {
+                    if let Some(px) = &self.pixels[k] {
+                        self.shear[k] += d - px.normal * d.dot(&px.normal);
+                    }
+                }
+            }
+        }
+        reading.shear_force_n = tangential_total.norm();
+        reading.max_depth_m = self.depth.iter().copied().fold(0.0, f64::max);
+        self.shift_from_shear();
+        let (w, h, sigma) = (
+            self.config.width,
+            self.config.height,
+            self.config.blur_sigma_px,
+        );
+        gaussian_blur(&mut self.depth, &mut self.scratch, w, h, sigma);
+        // The shear field is uniform under a contact; soften only its edge.
+        for shift in &mut self.shift {
+            gaussian_blur(shift, &mut self.scratch, w, h, sigma * SHEAR_EDGE_BLUR);
+        }
+        reading
+    }
+
+    /// Image-space shift of each sheared pixel: where its gel point moves in the image.
+    fn shift_from_shear(&mut self) {
+        let w = self.config.width;
+        for (k, d) in self.shear.iter().enumerate() {
+            if *d == Vector3::zeros() {
+                continue;
+            }
+            let Some(px) = &self.pixels[k] else { continue };
+            if let Some((x, y)) = optics::project_dir(&self.config, &(px.point + d)) {
+                self.shift[0][k] = x - ((k % w) as f64 + 0.5);
+                self.shift[1][k] = y - ((k / w) as f64 + 0.5);
+            }
+        }
+    }
+
+    /// Shades the current gel state into `out` (zero state gives the background).
+    fn shade_into(&self, out: &mut [u8]) {
+        let state = GelState {
+            depth: &self.depth,
+            shift_x: &self.shift[0],
+            shift_y: &self.shift[1],
+            inside: &self.inside,
+        };
+        shade::shade(&self.config, &state, out);
+    }
+}
+
+fn validate(config: &Digit360Config) -> Result<(), Digit360Error> {
+    let bad = |field, value: f64, rule| Err(Digit360Error::BadConfig { field, value, rule });
+    if config.width == 0 || config.width > 4096 {
+        return bad("width", config.width as f64, "must be 1..=4096 px");
+    }
+    if config.height == 0 || config.height > 4096 {
+        return bad("height", config.height as f64, "must be 1..=4096 px");
+    }
+    if !(config.fov_deg > 0.0 && config.fov_deg < 360.0) {
+        return bad("fov_deg", config.fov_deg, "must be in (0, 360)");
+    }
+    let positive = [
+        ("depth_scale_m", config.depth_scale_m),
+        ("gel_modulus_pa", config.gel_modulus_pa),
+        ("gel_thickness_m", config.gel_thickness_m),
+    ];
+    for (field, value) in positive {
+        if !(value.is_finite() && value > 0.0) {
+            return bad(field, value, "must be a finite number > 0");
+        }
+    }
+    let non_negative = [
+        ("blur_sigma_px", config.blur_sigma_px),
+        ("marker_spacing_px", config.marker_spacing_px),
+    ];
+    for (field, value) in non_negative {
+        if !(value.is_finite() && value >= 0.0) {
+            return bad(field, value, "must be a finite number >= 0");
+        }
+    }
+    Ok(())
+}
+
+/// The lens's z in the gel capsule's frame (the capsule axis is the sensor's z).
+fn lens_offset(sim: &Sim, gel: GeomId, lens: SiteId) -> f64 {
+    let (pg, rg) = geom_pose(
+        sim.data().geom_xpos()[gel.index()],
+        &sim.data().geom_xmat()[gel.index()],
+    );
+    let (pl, _) = site_pose(sim, lens);
+    (rg.inverse() * (pl - pg)).z
+}
+
+fn site_pose(sim: &Sim, site: SiteId) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    let data = sim.data();
+    let rotation = rotation_from_xmat(&data.site_xmat()[site.index()]);
+    (
+        Vector3::from(data.site_xpos()[site.index()]),
+        UnitQuaternion::from_rotation_matrix(&rotation),
+    )
+}
