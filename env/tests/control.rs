@@ -125,10 +125,12 @@ fn pd_gap_balances_contact_and_gravity_torque_against_a_fixed_block() {
             "{}: flexing moves the tip: {tip_home:?} -> {tip_flexed:?}",
             spec.name
         );
-        // A fixed 24 mm block across the tip's free-space path, 60 % of the way along it.
+        // A fixed 24 mm block across the tip's free-space path, 70 % of the way along it
+        // (at 60 % the Allegro index finger saturates against the stiffer wrist rotation of
+        // the impedance law, 40 N·m/rad where the osc law gave 18).
         let mut mjspec = MjSpec::from_xml(assets_dir().join(spec.scene_file)).expect("spec");
         let half = [0.012, 0.012, 0.012];
-        let centre = tip_home + travel * 0.6;
+        let centre = tip_home + travel * 0.7;
         mjspec
             .world_body_mut()
             .add_geom()

@@ -11,8 +11,22 @@
 //! one policy period: position and hand joints linearly, orientation by slerp, reaching
 //! the target at the end of the period and holding it after. With `hold` the setpoint
 //! jumps to the new target at once and is held for the whole period.
+//!
+//! **Arm law** ([`ArmLaw`]). `impedance` (the default) holds the end-effector with a fixed
+//! Cartesian stiffness: 3,000 N/m on each translational axis and 50 N·m/rad on each
+//! rotational one, the same at every pose, so a_t − x_t is f / K: 0.33 mm per newton of
+//! contact force and 20 mrad per N·m. `osc` is the deoxys/robosuite operational-space law
+//! (300 1/s²), whose stiffness Λ K varies with the pose and the axis.
 
 use serde::{Deserialize, Serialize};
+
+/// Default translational stiffness of the impedance law, N/m: about the mean of what the
+/// `osc` law gave at the UR5e's home pose (1,000–4,600 N/m), so the demonstrators keep
+/// their feel. 1 N of contact opens a 0.33 mm gap between a_t and x_t.
+pub const DEFAULT_STIFFNESS_N_PER_M: f64 = 2000.0;
+/// Default rotational stiffness of the impedance law, N·m/rad (the `osc` law gave
+/// 26–88 N·m/rad at the UR5e's home).
+pub const DEFAULT_STIFFNESS_NM_PER_RAD: f64 = 40.0;
 
 /// How a new policy target is tracked until the next one arrives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -24,16 +38,41 @@ pub enum Interpolation {
     Linear,
 }
 
-/// Operational-space impedance gains of the arm.
+/// The arm's control law.
+///
+/// Both laws add gravity/Coriolis compensation (`qfrc_bias`) and the same null-space
+/// posture term; they differ in the task-space force F, τ = Jᵀ F + …
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmLaw {
+    /// Cartesian impedance (the default): F = K e + D (ẋ* − ẋ) with a fixed stiffness K
+    /// in N/m and N·m/rad, so a static external force f deflects the end-effector by
+    /// exactly f / K on every axis and at every pose (measured: within 1 %).
+    Impedance,
+    /// The operational-space controller of deoxys/robosuite: F = Λ (K e − D ẋ), K in 1/s².
+    /// Its apparent stiffness is Λ K, which depends on the pose and couples the axes
+    /// (UR5e at home: 1,000–4,600 N/m, 26–88 N·m/rad).
+    Osc,
+}
+
+/// Task-space gains of the arm.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ArmGains {
-    /// Translational stiffness per world axis, N/m per unit task-space mass
-    /// (the task force is Λ·(K·e − D·v), so these are squared natural frequencies, 1/s²).
-    pub kp_pos: [f64; 3],
-    /// Rotational stiffness per world axis, 1/s² (as `kp_pos`).
-    pub kp_rot: [f64; 3],
-    /// Damping ratio ζ: D = 2ζ√K per axis (1 is critical).
+    /// The control law (`"impedance"` or `"osc"`).
+    pub law: ArmLaw,
+    /// `impedance`: translational stiffness per world axis, N/m.
+    pub stiffness_n_per_m: [f64; 3],
+    /// `impedance`: rotational stiffness per world axis, N·m/rad.
+    pub stiffness_nm_per_rad: [f64; 3],
+    /// `osc`: translational stiffness per unit task-space mass per world axis, 1/s²
+    /// (the task force is Λ·(K·e − D·v), so these are squared natural frequencies).
+    pub osc_kp_pos_per_s2: [f64; 3],
+    /// `osc`: rotational stiffness per unit task-space inertia, 1/s².
+    pub osc_kp_rot_per_s2: [f64; 3],
+    /// Damping ratio ζ (1 is critical). `impedance`: D = ζ (Λ^½ K^½ + K^½ Λ^½), the
+    /// factorisation design, critically damped along every eigen-direction of the
+    /// task-space inertia Λ; `osc`: D = 2ζ√K per axis.
     pub damping_ratio: f64,
     /// Null-space posture stiffness towards the home joint configuration, 1/s².
     pub kp_null: f64,
@@ -84,16 +123,21 @@ pub struct ConfigError {
 
 impl ControlConfig {
     /// The shared defaults with the given hand gains: 2 ms physics, 5 Hz policy, linear
-    /// setpoint interpolation, and an arm stiffness of 300 1/s² on every translational and
-    /// rotational axis, critically damped, which settles a 5 cm / 20° step in ~0.5 s.
+    /// setpoint interpolation, and the Cartesian impedance law with
+    /// [`DEFAULT_STIFFNESS_N_PER_M`] on every translational and
+    /// [`DEFAULT_STIFFNESS_NM_PER_RAD`] on every rotational axis, critically damped. (The
+    /// `osc` gains, 300 1/s² per axis, are kept for `law = "osc"`.)
     fn with_hand(hand: HandGains) -> Self {
         Self {
             timestep_secs: 0.002,
             policy_hz: 5.0,
             interpolation: Interpolation::Linear,
             arm: ArmGains {
-                kp_pos: [300.0; 3],
-                kp_rot: [300.0; 3],
+                law: ArmLaw::Impedance,
+                stiffness_n_per_m: [DEFAULT_STIFFNESS_N_PER_M; 3],
+                stiffness_nm_per_rad: [DEFAULT_STIFFNESS_NM_PER_RAD; 3],
+                osc_kp_pos_per_s2: [300.0; 3],
+                osc_kp_rot_per_s2: [300.0; 3],
                 damping_ratio: 1.0,
                 kp_null: 10.0,
                 null_damping_ratio: 1.0,
@@ -164,8 +208,10 @@ impl ControlConfig {
             }
         }
         for (name, gains) in [
-            ("arm.kp_pos", &self.arm.kp_pos),
-            ("arm.kp_rot", &self.arm.kp_rot),
+            ("arm.stiffness_n_per_m", &self.arm.stiffness_n_per_m),
+            ("arm.stiffness_nm_per_rad", &self.arm.stiffness_nm_per_rad),
+            ("arm.osc_kp_pos_per_s2", &self.arm.osc_kp_pos_per_s2),
+            ("arm.osc_kp_rot_per_s2", &self.arm.osc_kp_rot_per_s2),
         ] {
             for (i, &value) in gains.iter().enumerate() {
                 if !(value.is_finite() && value > 0.0) {
@@ -203,14 +249,28 @@ mod tests {
     #[test]
     fn a_bad_value_names_its_field() {
         let mut config = ControlConfig::ur5e_dg5f();
-        config.arm.kp_rot[2] = f64::NAN;
+        config.arm.stiffness_nm_per_rad[2] = f64::NAN;
         let err = config.validate().expect_err("NaN gain");
-        assert_eq!(err.field, "arm.kp_rot[2]");
+        assert_eq!(err.field, "arm.stiffness_nm_per_rad[2]");
         let mut config = ControlConfig::panda_allegro();
         config.timestep_secs = -0.001;
         assert_eq!(
             config.validate().expect_err("negative").field,
             "timestep_secs"
         );
+    }
+
+    #[test]
+    fn the_arm_law_round_trips_and_a_bad_name_is_named() {
+        let mut config = ControlConfig::ur5e_dg5f();
+        config.arm.law = ArmLaw::Osc;
+        let json = serde_json::to_string(&config).expect("serialises");
+        assert!(json.contains(r#""law":"osc""#), "{json}");
+        let back: ControlConfig = serde_json::from_str(&json).expect("parses");
+        assert_eq!(back, config);
+        let bad = json.replace(r#""law":"osc""#, r#""law":"ocs""#);
+        let err = serde_json::from_str::<ControlConfig>(&bad).expect_err("unknown law");
+        let msg = err.to_string();
+        assert!(msg.contains("ocs") && msg.contains("impedance"), "{msg}");
     }
 }

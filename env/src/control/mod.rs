@@ -1,5 +1,5 @@
-//! The compliance controller of the paper: an operational-space impedance controller on
-//! the arm ([`osc`]) and a joint-space PD controller on the hand, both computed in Rust
+//! The compliance controller of the paper: a Cartesian impedance controller on the arm
+//! (`osc`; the deoxys operational-space law is kept as [`ArmLaw::Osc`]) and a joint-space PD controller on the hand, both computed in Rust
 //! at every physics step and written to the motor actuators as torques.
 //!
 //! [`Controller`] holds the current policy target and the setpoint it tracks between
@@ -11,10 +11,16 @@ pub mod config;
 mod osc;
 pub mod target;
 
-pub use config::{ArmGains, ConfigError, ControlConfig, HandGains, Interpolation};
+pub use config::{
+    ArmGains, ArmLaw, ConfigError, ControlConfig, DEFAULT_STIFFNESS_N_PER_M,
+    DEFAULT_STIFFNESS_NM_PER_RAD, HandGains, Interpolation,
+};
 pub use target::{ClipReport, Clipped, Target, TargetError};
 
+use nalgebra::Vector6;
+
 use crate::robot::Robot;
+use crate::rotation::rotation_error;
 use crate::sim::Sim;
 
 /// Counters of what the controller did.
@@ -128,6 +134,21 @@ impl Controller {
         }
     }
 
+    /// The velocity of the setpoint at the current physics step, [linear m/s ; angular
+    /// rad/s] in the world frame: constant while a `linear` interpolation runs, zero
+    /// once the target is reached and under `hold`.
+    pub fn setpoint_velocity(&self) -> Vector6<f64> {
+        let moving = self.config.interpolation == Interpolation::Linear
+            && self.steps_since_target < self.steps_per_policy;
+        if !moving {
+            return Vector6::zeros();
+        }
+        let period_secs = self.steps_per_policy as f64 * self.config.timestep_secs;
+        let lin = (self.to.ee_pos - self.from.ee_pos) / period_secs;
+        let ang = rotation_error(&self.to.ee_quat, &self.from.ee_quat) / period_secs;
+        Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+    }
+
     /// Computes and writes the actuator torques for the current physics step. Call it
     /// between `Sim::step1` and `Sim::step2`.
     pub fn apply(&mut self, robot: &Robot, sim: &mut Sim) {
@@ -136,6 +157,7 @@ impl Controller {
         let pose = osc::PoseSetpoint {
             pos: &setpoint.ee_pos,
             quat: &setpoint.ee_quat,
+            vel: self.setpoint_velocity(),
         };
         osc::arm_torques(
             robot,

@@ -1,11 +1,24 @@
-//! The arm's operational-space impedance controller (Khatib 1987; the deoxys/robosuite
-//! OSC the paper uses), computed in Rust at every physics step:
+//! The arm's task-space controller, computed in Rust at every physics step. Two laws
+//! ([`ArmLaw`]) share everything but the task-space force F:
 //!
 //! ```text
-//! F      = Λ (K ⊙ e − D ⊙ v),      e = [p* − p ; log(R* Rᵀ)],  v = J q̇,  D = 2ζ√K
-//! τ_arm  = Jᵀ F + Nᵀ M_arm (k_n (q_home − q) − d_n q̇) + qfrc_bias
-//! Λ      = (J M⁻¹ Jᵀ)⁻¹,           N = I − J̄ J,  J̄ = M⁻¹ Jᵀ Λ
+//! impedance (default):  F = K ⊙ e + D (v* − v),   D = ζ (Λ^½ K^½ + K^½ Λ^½)
+//! osc (deoxys):         F = Λ (K ⊙ e − 2ζ√K ⊙ v)
+//! e = [p* − p ; log(R* Rᵀ)],  v = J q̇,  v* = the setpoint's velocity (linear interpolation)
+//! τ_arm = Jᵀ F + Nᵀ M_arm (k_n (q_home − q) − d_n q̇) + qfrc_bias (+ B q̇ under impedance)
+//! Λ = (J M⁻¹ Jᵀ)⁻¹,  N = I − J̄ J,  J̄ = M⁻¹ Jᵀ Λ
 //! ```
+//!
+//! Under `impedance`, K is a stiffness in N/m and N·m/rad: at rest, an external wrench f
+//! at the end-effector site is balanced by K e alone (the dynamically consistent null-space
+//! term has no task-space component), so the deflection is f / K, the same on every axis
+//! and at every pose; the damping uses the setpoint's velocity, so a move at constant
+//! speed is tracked without the lag a pure spring–damper would need. The damping matrix
+//! is the factorisation design of Albu-Schäffer et al. (2003), critically damped (ζ = 1)
+//! along each eigen-direction of Λ; the arm joints' viscous damping B (`dof_damping`, 5 and
+//! 2 N·m·s/rad on the UR5e) is cancelled, otherwise it would make the arm overdamped and
+//! add a speed-proportional lag. Under `osc`, the apparent stiffness is Λ K, which
+//! varies with the pose and couples the axes.
 //!
 //! `M⁻¹` is applied with MuJoCo's own factorisation of the full inertia matrix
 //! (`mj_solveM`), so the hand's inertia is part of the arm's task-space inertia. The
@@ -13,9 +26,9 @@
 //! tree, hand included. It must run between `mj_step1` and `mj_step2`.
 
 use mujoco_rs::mujoco_c::{mj_jacSite, mj_mulM, mj_solveM, mjData, mjModel};
-use nalgebra::{Matrix6, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix6, SymmetricEigen, UnitQuaternion, Vector3, Vector6};
 
-use crate::control::config::ArmGains;
+use crate::control::config::{ArmGains, ArmLaw};
 use crate::robot::Robot;
 use crate::rotation::rotation_error;
 use crate::sim::Sim;
@@ -48,6 +61,8 @@ impl OscScratch {
 pub(crate) struct PoseSetpoint<'a> {
     pub pos: &'a Vector3<f64>,
     pub quat: &'a UnitQuaternion<f64>,
+    /// The setpoint's velocity, [linear ; angular] in the world frame.
+    pub vel: Vector6<f64>,
 }
 
 /// Computes the arm torques (one per arm joint, before clipping) into `tau`.
@@ -86,16 +101,21 @@ pub(crate) fn arm_torques(
     let (pos, quat) = robot.ee_pose(sim);
     let e_pos = setpoint.pos - pos;
     let e_rot = rotation_error(setpoint.quat, &quat);
-    let (kp, kd) = stiffness_and_damping(gains);
     let err = Vector6::new(e_pos.x, e_pos.y, e_pos.z, e_rot.x, e_rot.y, e_rot.z);
-    let force = lambda * (kp.component_mul(&err) - kd.component_mul(&v));
+    let force = task_force(gains, &lambda, &err, &(setpoint.vel - v), &v);
 
     let arm = &robot.arm;
     let bias = data.qfrc_bias();
     let qpos = data.qpos();
+    // The impedance law also cancels the arm joints' viscous damping (a known model term
+    // like gravity), so that the Cartesian damping D is the only damping of the arm.
+    let passive = sim.model().dof_damping();
+    let cancel_damping = f64::from(u8::from(gains.law == ArmLaw::Impedance));
     for (a, tau_a) in tau.iter_mut().enumerate() {
         let dof = arm.dof_adr[a];
-        *tau_a = (0..6).map(|i| jac(i, dof) * force[i]).sum::<f64>() + bias[dof];
+        *tau_a = (0..6).map(|i| jac(i, dof) * force[i]).sum::<f64>()
+            + bias[dof]
+            + cancel_damping * passive[dof] * qvel[dof];
     }
 
     // Null-space posture: Nᵀ M_arm (k_n (q_home − q) − d_n q̇).
@@ -133,16 +153,56 @@ pub(crate) fn arm_torques(
     }
 }
 
-/// Per-axis stiffness K and damping D = 2ζ√K of the task-space impedance.
-fn stiffness_and_damping(gains: &ArmGains) -> (Vector6<f64>, Vector6<f64>) {
-    let k = Vector6::new(
-        gains.kp_pos[0],
-        gains.kp_pos[1],
-        gains.kp_pos[2],
-        gains.kp_rot[0],
-        gains.kp_rot[1],
-        gains.kp_rot[2],
-    );
-    let d = k.map(|ki| 2.0 * gains.damping_ratio * ki.sqrt());
-    (k, d)
+/// The task-space force F of the configured law (see the module doc); `de` is the error
+/// velocity v* − v, `v` the end-effector velocity.
+fn task_force(
+    gains: &ArmGains,
+    lambda: &Matrix6<f64>,
+    err: &Vector6<f64>,
+    de: &Vector6<f64>,
+    v: &Vector6<f64>,
+) -> Vector6<f64> {
+    let zeta = gains.damping_ratio;
+    match gains.law {
+        ArmLaw::Impedance => {
+            let k = stacked(&gains.stiffness_n_per_m, &gains.stiffness_nm_per_rad);
+            let k_half = Matrix6::from_diagonal(&k.map(f64::sqrt));
+            let lambda_half = symmetric_sqrt(lambda);
+            let damping = (lambda_half * k_half + k_half * lambda_half) * zeta;
+            k.component_mul(err) + damping * de
+        }
+        ArmLaw::Osc => {
+            let k = stacked(&gains.osc_kp_pos_per_s2, &gains.osc_kp_rot_per_s2);
+            let d = k.map(|ki| 2.0 * zeta * ki.sqrt());
+            lambda * (k.component_mul(err) - d.component_mul(v))
+        }
+    }
+}
+
+/// [translational ; rotational] gains as one 6-vector.
+fn stacked(pos: &[f64; 3], rot: &[f64; 3]) -> Vector6<f64> {
+    Vector6::new(pos[0], pos[1], pos[2], rot[0], rot[1], rot[2])
+}
+
+/// The symmetric positive semi-definite square root of a symmetric matrix (negative
+/// eigenvalues from round-off are clamped to zero).
+fn symmetric_sqrt(m: &Matrix6<f64>) -> Matrix6<f64> {
+    let sym = (m + m.transpose()) * 0.5;
+    let eig = SymmetricEigen::new(sym);
+    let root = eig.eigenvalues.map(|l| l.max(0.0).sqrt());
+    eig.eigenvectors * Matrix6::from_diagonal(&root) * eig.eigenvectors.transpose()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_symmetric_square_root_squares_back() {
+        let a = Matrix6::from_fn(|i, j| ((i * 7 + j * 3) % 5) as f64 * 0.1);
+        let spd = a * a.transpose() + Matrix6::identity() * 0.5;
+        let root = symmetric_sqrt(&spd);
+        assert!((root * root - spd).norm() < 1e-9, "{root}");
+        assert!((root - root.transpose()).norm() < 1e-12);
+    }
 }
