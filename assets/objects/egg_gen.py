@@ -85,7 +85,9 @@ HEADER = """<!--
 
   Contact: priority 1 so the shell's own friction is used against the rubber pads
   (0.7 sliding, eggshell on rubber / wood), condim 4 (torsional friction against spinning in
-  the grasp). Welds: as stiff as a 2 ms step allows (solref 0.004, d up to 0.99), so the shell
+  the grasp). The shell's contacts (its priority makes them the shell's) are as stiff as a
+  2 ms step allows (solref 0.004, solimp 0.95-0.99): resting on the table the egg sinks
+  about 0.01 mm into it, and a 10 cm drop stops within a millimetre. Welds: as stiff as a 2 ms step allows (solref 0.004, d up to 0.99), so the shell
   deforms well under 1 mm under a grasp.
 -->
 """
@@ -93,7 +95,7 @@ HEADER = """<!--
 BODY = """<mujoco model="cgp_egg">
   <default>
     <default class="egg_shell">
-      <geom type="mesh" contype="2" conaffinity="1" condim="4" priority="1" friction="0.7 0.005 0.0001" rgba="0.93 0.86 0.74 1"/>
+      <geom type="mesh" contype="2" conaffinity="1" condim="4" priority="1" friction="0.7 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.93 0.86 0.74 1"/>
     </default>
     <default class="egg_glue">
       <equality solref="0.004 1" solimp="0.95 0.99 0.001"/>

@@ -90,7 +90,10 @@ fn measure(spec: &'static RobotSpec, law: ArmLaw) -> Vec<(f64, f64)> {
             load_site(&mut env, Vector3::zeros(), Vector3::zeros());
             let dx = (p_plus - p_minus) / 2.0;
             let dth = rotation_error(&q_plus, &q_minus) / 2.0;
-            let (k_pos, k_rot) = (arm.stiffness_n_per_m[axis % 3], arm.stiffness_nm_per_rad[axis % 3]);
+            let (k_pos, k_rot) = (
+                arm.stiffness_n_per_m[axis % 3],
+                arm.stiffness_nm_per_rad[axis % 3],
+            );
             // Off-axis deflections as the wrench they stand for, over the load.
             let (along, k, load, others) = if axis < 3 {
                 let along = dx.dot(&unit);
@@ -187,7 +190,11 @@ fn free_space_lag_is_small_next_to_the_contact_gap() {
                 spec.name
             );
             if law == ArmLaw::Impedance {
-                let k = env_with(spec, law).controller().config().arm.stiffness_n_per_m[2];
+                let k = env_with(spec, law)
+                    .controller()
+                    .config()
+                    .arm
+                    .stiffness_n_per_m[2];
                 for (f, g) in FORCES_N.iter().zip(gap_mm) {
                     let expected_mm = f / k * 1e3;
                     assert!(

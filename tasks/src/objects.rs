@@ -65,8 +65,13 @@ impl FreeBody {
 
     /// Linear speed, m/s.
     pub fn speed_mps(&self, sim: &Sim) -> f64 {
+        self.velocity_mps(sim).norm()
+    }
+
+    /// Linear velocity, m/s (world).
+    pub fn velocity_mps(&self, sim: &Sim) -> Vector3<f64> {
         let v = &sim.data().qvel()[self.dof_adr..self.dof_adr + 3];
-        Vector3::new(v[0], v[1], v[2]).norm()
+        Vector3::new(v[0], v[1], v[2])
     }
 
     /// Angular speed, rad/s.

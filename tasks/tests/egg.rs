@@ -101,7 +101,7 @@ fn an_egg_off_the_table_is_dropped_and_a_short_hold_is_no_success() {
 }
 
 /// Flattens the hand, puts the egg on the table under the palm and presses the palm
-/// down onto it (the arm's 300 N/m stiffness pushing up to 6 cm past first touch) until
+/// down onto it (the arm's 2,000 N/m stiffness pushing up to 6 cm past first touch) until
 /// it cracks; returns the env.
 fn crack_by_pressing(seed: u64) -> TaskEnv {
     let mut env = task_env();
@@ -256,10 +256,17 @@ fn bad_settings_are_rejected_by_name() {
     };
     bad(
         EggConfig {
-            break_force_n: 0.0,
+            shell_break_force_n: 0.0,
             ..EggConfig::default()
         },
-        "egg.break_force_n",
+        "egg.shell_break_force_n",
+    );
+    bad(
+        EggConfig {
+            strength_scale: 1.5,
+            ..EggConfig::default()
+        },
+        "egg.strength_scale",
     );
     bad(
         EggConfig {

@@ -3,9 +3,13 @@
 //!
 //! The sponge is a trilinear `flexcomp` (8 nodes, linear elasticity) that deforms under
 //! the grasp and the press. The dirt is a grid of visual-only cells on the plate's top
-//! face ([`parts::Dirt`]); after every physics step each sponge–dish contact whose normal
-//! force reaches [`DishWipeConfig::clean_force_n`] clears the cells within
-//! [`DishWipeConfig::clean_radius_m`] of it (the cell is hidden in the images).
+//! face ([`parts::Dirt`]), cleared by wiping work: after every physics step, each
+//! sponge–dish contact adds f_n · |v_t| · dt to the cell its point lies in (f_n its normal
+//! force, v_t the sponge's sliding velocity over the plate, tangential to the contact),
+//! and a cell whose accumulated work reaches [`DishWipeConfig::clean_work_j`] is cleared
+//! (hidden in the images). The sum over contacts is pressure × sliding distance
+//! integrated over the cell, so it does not depend on how many contacts the sponge
+//! produces, and a press without sliding clears nothing.
 
 mod demo;
 pub mod parts;
@@ -29,8 +33,9 @@ pub static DISH_WIPE: TaskSpec = TaskSpec {
     scene_file: "dish_wipe.xml",
     episode_secs: 30.0,
     demo_episodes: 100,
-    success_rule: "at least 90 % of the plate's dirt cells cleared (a sponge-plate contact pressing \
-                   >= 0.25 N within 13 mm of a cell's centre clears it), and the sponge resting on \
+    success_rule: "at least 90 % of the plate's dirt cells cleared (a cell clears once the wiping \
+                   work on it, sum of normal force x sliding speed x dt over the sponge-plate \
+                   contacts in the cell, reaches 5 mJ), and the sponge resting on \
                    the table beside the plate: its centre outside the plate's foot ellipse grown by \
                    2 cm, slower than 5 cm/s, not touching the robot",
     randomization: "table height +-2 cm; plate centre x 0.53..0.59 m, y 0.01..0.07 m on the table \
@@ -43,17 +48,15 @@ pub static DISH_WIPE: TaskSpec = TaskSpec {
 /// The plate's foot semi-axes in its own frame, m (assets/objects/dish.xml).
 pub const DISH_FOOT_M: [f64; 2] = [0.10, 0.085];
 
+/// Default wiping work that clears a cell, J.
+pub const DEFAULT_CLEAN_WORK_J: f64 = 0.005;
+
 /// The dish-wipe settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DishWipeConfig {
-    /// Normal force a single sponge–plate contact needs to clear dirt, N. Default 0.25 N:
-    /// resting under its own weight (0.2 N over ~20 contacts) the sponge stays far below
-    /// it, while a press of a few newtons puts most contacts above it.
-    pub clean_force_n: f64,
-    /// Cells whose centre lies within this distance of such a contact are cleared, m.
-    /// Default 13 mm: the half-diagonal of the 20 mm grid cell, so a contact anywhere in
-    /// a cell clears it.
-    pub clean_radius_m: f64,
+    /// Wiping work that clears a cell, J = N·m: Σ over the sponge–plate contacts in the
+    /// cell of normal force × sliding speed × dt. Default CLEAN_WORK_J_DOC.
+    pub clean_work_j: f64,
     /// Fraction of the cells that must be cleared, 0..1. Default 0.9 (the issue's rule).
     pub clean_fraction: f64,
     /// Margin around the plate's foot ellipse the sponge's centre must be beyond, m.
@@ -81,8 +84,7 @@ pub struct DishWipeConfig {
 impl Default for DishWipeConfig {
     fn default() -> Self {
         Self {
-            clean_force_n: 0.25,
-            clean_radius_m: 0.013,
+            clean_work_j: DEFAULT_CLEAN_WORK_J,
             clean_fraction: 0.9,
             off_dish_margin_m: 0.02,
             rest_speed_mps: 0.05,
@@ -112,8 +114,7 @@ impl DishWipeConfig {
     /// [`TaskError::BadSetting`] naming the first bad field.
     pub fn validate(&self) -> Result<(), TaskError> {
         let positive = [
-            ("dish_wipe.clean_force_n", self.clean_force_n),
-            ("dish_wipe.clean_radius_m", self.clean_radius_m),
+            ("dish_wipe.clean_work_j", self.clean_work_j),
             ("dish_wipe.rest_speed_mps", self.rest_speed_mps),
         ];
         for (field, v) in positive {
@@ -359,7 +360,11 @@ impl Task for DishWipe {
         let Some(b) = self.bound.as_mut() else { return };
         let sim = env.sim_mut();
         let dish_geom = i32::try_from(b.dish_geom.index()).unwrap_or(-1);
-        let mut presses: Vec<Vector3<f64>> = Vec::new();
+        let dt = sim.timestep_secs();
+        // The sponge's sliding velocity over the plate (its centroid's, so a twist about
+        // the normal is not counted).
+        let slip = b.sponge.velocity_mps(sim) - b.dish.velocity_mps(sim);
+        let mut wipes: Vec<(Vector3<f64>, f64)> = Vec::new();
         let mut total = 0.0;
         for (i, c) in sim.data().contact().iter().enumerate() {
             if !(b.sponge.in_contact(c.flex) && (c.geom[0] == dish_geom || c.geom[1] == dish_geom))
@@ -368,18 +373,15 @@ impl Task for DishWipe {
             }
             let normal_n = sim.data().contact_force(i)[0].abs();
             total += normal_n;
-            if normal_n >= self.config.clean_force_n {
-                presses.push(Vector3::from(c.pos));
-            }
+            let n = Vector3::new(c.frame[0], c.frame[1], c.frame[2]);
+            let tangential = (slip - n * slip.dot(&n)).norm();
+            wipes.push((Vector3::from(c.pos), normal_n * tangential * dt));
         }
         self.peak_press_n = self.peak_press_n.max(total);
-        if presses.is_empty() {
-            return;
-        }
         let (p, q) = (b.dish.pos(sim), b.dish.quat(sim));
-        for point in &presses {
+        for (point, work_j) in &wipes {
             b.dirt
-                .clear_near(sim, &p, &q, point, self.config.clean_radius_m);
+                .add_work(sim, (&p, &q), point, *work_j, self.config.clean_work_j);
         }
     }
 
@@ -427,6 +429,7 @@ impl Task for DishWipe {
         let b = self.bound();
         serde_json::json!({
             "cleared_fraction": self.cleared_fraction(),
+            "cell_work_j": self.bound.as_ref().map(|b| b.dirt.work_j.clone()),
             "peak_press_n": self.peak_press_n,
             "sponge_off_dish": self.off_dish_measure(env),
             "sponge": <[f64; 3]>::from(b.sponge.centre(env.sim())),

@@ -93,12 +93,17 @@ impl Sponge {
 
     /// The speed of the nodes' mean, m/s (the centroid of a trilinear grid).
     pub fn speed_mps(&self, sim: &Sim) -> f64 {
+        self.velocity_mps(sim).norm()
+    }
+
+    /// The velocity of the nodes' mean, m/s (world).
+    pub fn velocity_mps(&self, sim: &Sim) -> Vector3<f64> {
         let qvel = sim.data().qvel();
         let mut v = Vector3::zeros();
         for (k, &dof) in self.node_dofs.iter().enumerate() {
             v[k % 3] += qvel[dof];
         }
-        (v / (self.node_bodies.len().max(1) as f64)).norm()
+        v / (self.node_bodies.len().max(1) as f64)
     }
 
     /// Whether contact `c` involves this flex.
@@ -128,6 +133,11 @@ pub struct Dirt {
     pub rgba: [f32; 4],
     /// Which cells are cleared.
     pub cleared: Vec<bool>,
+    /// Wiping work accumulated on each cell, J (N·m).
+    pub work_j: Vec<f64>,
+    /// Half the grid pitch, m: a point belongs to the cell whose centre is within this
+    /// distance along both plate axes.
+    pub cell_half_m: f64,
 }
 
 impl Dirt {
@@ -147,17 +157,21 @@ impl Dirt {
             });
         };
         let model = sim.model();
-        let centres = geoms
+        let centres: Vec<Vector3<f64>> = geoms
             .iter()
             .map(|g| Vector3::from(model.geom_pos()[g.index()]))
             .collect();
         let rgba = model.geom_rgba()[first.index()];
         let cleared = vec![false; geoms.len()];
+        let cell_half_m =
+            grid_half_pitch_m(&centres).unwrap_or_else(|| model.geom_size()[first.index()][0]);
         Ok(Self {
+            work_j: vec![0.0; geoms.len()],
             geoms,
             centres,
             rgba,
             cleared,
+            cell_half_m,
         })
     }
 
@@ -167,6 +181,7 @@ impl Dirt {
     /// As [`Sim::set_geom_rgba`] (never for the model's own colour).
     pub fn reset(&mut self, sim: &mut Sim) -> Result<(), SimError> {
         self.cleared.fill(false);
+        self.work_j.fill(0.0);
         self.geoms
             .iter()
             .try_for_each(|&g| sim.set_geom_rgba(g, self.rgba))
@@ -196,9 +211,53 @@ impl Dirt {
         n
     }
 
+    /// Adds `work_j` of wiping work to the cell under the world point `point` (if any),
+    /// given the dish pose, and clears the cell once its work reaches `clear_at_j`.
+    /// Returns whether this cleared it.
+    pub fn add_work(
+        &mut self,
+        sim: &mut Sim,
+        (dish_pos, dish_quat): (&Vector3<f64>, &UnitQuaternion<f64>),
+        point: &Vector3<f64>,
+        work_j: f64,
+        clear_at_j: f64,
+    ) -> bool {
+        let local = dish_quat.inverse_transform_vector(&(point - dish_pos));
+        let half = self.cell_half_m;
+        let Some(k) = self
+            .centres
+            .iter()
+            .position(|c| (local.x - c.x).abs() <= half && (local.y - c.y).abs() <= half)
+        else {
+            return false;
+        };
+        self.work_j[k] += work_j;
+        if self.cleared[k] || self.work_j[k] < clear_at_j {
+            return false;
+        }
+        self.cleared[k] = true;
+        // A finite colour cannot fail.
+        let _ = sim.set_geom_rgba(self.geoms[k], [0.0, 0.0, 0.0, 0.0]);
+        true
+    }
+
     /// The fraction of cells cleared, 0..1.
     pub fn cleared_fraction(&self) -> f64 {
         let n = self.cleared.iter().filter(|&&c| c).count();
         n as f64 / self.cleared.len().max(1) as f64
     }
+}
+
+/// Half the smallest distance between two cell centres (the grid pitch), m.
+fn grid_half_pitch_m(centres: &[Vector3<f64>]) -> Option<f64> {
+    let mut best: Option<f64> = None;
+    for (i, a) in centres.iter().enumerate() {
+        for b in &centres[i + 1..] {
+            let d = (a.xy() - b.xy()).norm();
+            if d > 1e-9 {
+                best = Some(best.map_or(d, |x: f64| x.min(d)));
+            }
+        }
+    }
+    best.map(|d| d / 2.0)
 }

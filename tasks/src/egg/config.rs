@@ -10,21 +10,27 @@ use crate::task::TaskError;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EggConfig {
-    /// The egg cracks when one body's total contact force on it exceeds this, N.
-    ///
-    /// Default 8 N. A real hen's egg survives about 30–50 N of slow compression (less
-    /// across its width than end to end, and far less under a sharp impact), which the
-    /// DG-5F can hardly reach with a fingertip grasp, so a real-egg threshold would make
+    /// Quasi-static breaking force of a real hen's eggshell, N: the plate force at which
+    /// an egg compressed between two flat plates cracks. Default 35 N, the middle of the
+    /// 30–40 N typical of hen's eggs in the poultry-science literature (static compression
+    /// tests; reviewed by De Ketelaere et al. 2004, "Non-destructive measurements of the
+    /// egg quality", World's Poultry Science Journal 60(3)). The egg cracks when its
+    /// squeeze (see [`crate::egg::shell::EggShell::squeeze_n`]) exceeds this times
+    /// [`EggConfig::strength_scale`].
+    pub shell_break_force_n: f64,
+    /// Fragility factor on [`EggConfig::shell_break_force_n`], 0 < s ≤ 1. Default 0.25, so
+    /// the egg cracks at a squeeze of 8.75 N. The DG-5F can hardly squeeze a real egg's
+    /// 35 N (one finger at its 1.5 N·m torque limit pushes about 15 N), which would make
     /// the egg unbreakable here. What makes the task delicate is the ratio between a
     /// careful grasp and what the hand can do: lifting the 60 g egg with the thumb against
     /// the fingers (friction 0.7 on both sides) needs a squeeze of only
-    /// 0.59 N / (2 · 0.7) ≈ 0.4 N, and a careful grasp with a 3–5× margin presses
-    /// 1.5–2.5 N, while one finger at its 1.5 N·m torque limit pushes about 15 N and
-    /// a hand closed fully onto the egg far more. 8 N sits at about 4× a careful squeeze
-    /// and half a single finger's strength: a hand commanded well past contact, a finger
-    /// slammed onto the shell, a palm pressed 3 cm into it (arm stiffness 300 N/m) or a
-    /// drop from grasp height cracks it, while a regulated grasp does not.
-    pub break_force_n: f64,
+    /// 0.59 N / (2 · 0.7) ≈ 0.4 N, and a careful grasp with a 3–5× margin squeezes
+    /// 1.5–2.5 N, while a hand closed fully onto the egg squeezes far more. 8.75 N sits at
+    /// about 4× a careful squeeze: a hand commanded well past contact, a finger slammed
+    /// onto the shell resting on the table, or a palm pressed 4.4 mm into it (arm
+    /// stiffness 2,000 N/m) cracks it, while a regulated grasp does not. Set 1 for a
+    /// real egg's strength.
+    pub strength_scale: f64,
     /// The egg centre must be at least this far above its resting height to count as
     /// held, m. Default 5 cm: clearly off the table (the demonstrator lifts ~10 cm).
     pub lift_height_m: f64,
@@ -52,7 +58,8 @@ pub struct EggConfig {
 impl Default for EggConfig {
     fn default() -> Self {
         Self {
-            break_force_n: 8.0,
+            shell_break_force_n: 35.0,
+            strength_scale: 0.25,
             lift_height_m: 0.05,
             hold_secs: 4.0,
             hold_speed_mps: 0.05,
@@ -104,7 +111,14 @@ impl EggConfig {
     /// # Errors
     /// [`TaskError::BadSetting`] naming the first bad field and its value.
     pub fn validate(&self) -> Result<(), TaskError> {
-        positive("egg.break_force_n", self.break_force_n)?;
+        positive("egg.shell_break_force_n", self.shell_break_force_n)?;
+        if !(self.strength_scale > 0.0 && self.strength_scale <= 1.0) {
+            return Err(bad(
+                "egg.strength_scale",
+                self.strength_scale,
+                "must be in (0, 1]",
+            ));
+        }
         positive("egg.lift_height_m", self.lift_height_m)?;
         positive("egg.hold_secs", self.hold_secs)?;
         positive("egg.hold_speed_mps", self.hold_speed_mps)?;
@@ -127,6 +141,11 @@ impl EggConfig {
         range_within("egg.egg_x_m", self.egg_x_m, TABLE_X_M)?;
         range_within("egg.egg_y_m", self.egg_y_m, TABLE_Y_M)?;
         self.robot.validate("egg.robot")
+    }
+
+    /// The squeeze at which the egg cracks, N: `shell_break_force_n · strength_scale`.
+    pub fn break_force_n(&self) -> f64 {
+        self.shell_break_force_n * self.strength_scale
     }
 
     /// The initial robot state's ranges.

@@ -208,7 +208,7 @@ impl EggDemo {
         Self {
             shell,
             hand,
-            break_force_n: config.break_force_n,
+            break_force_n: config.break_force_n(),
             plan,
             shape,
             start: env.controller().target().clone(),

@@ -1,9 +1,11 @@
 //! The `egg` task (fragile egg grasping, UR5e + DG-5F): lift a fragile egg off the table
 //! and hold it still in the hand for 4 s without cracking or dropping it.
 //!
-//! The egg (`assets/objects/egg.xml`) is 8 convex fragments welded together; when one
-//! body's contact force on it exceeds [`EggConfig::break_force_n`], the task switches the
-//! welds off after that physics step and the shell falls apart (failure `cracked`). A
+//! The egg (`assets/objects/egg.xml`) is 8 convex fragments welded together; when the
+//! squeeze on the shell ([`shell::EggShell::squeeze_n`]: the sum of the contact force
+//! magnitudes on it less the magnitude of their sum, halved) exceeds
+//! [`EggConfig::break_force_n`] (a real hen's egg's 35 N scaled by
+//! [`EggConfig::strength_scale`], 0.25), the task switches the welds off after that physics step and the shell falls apart (failure `cracked`). A
 //! lifted egg that falls back to the table, or an egg that falls off the table, fails
 //! with `dropped`. The first of these events decides the failure.
 
@@ -44,8 +46,9 @@ pub static EGG: TaskSpec = TaskSpec {
     demo_episodes: 100,
     success_rule: "the egg, uncracked, is lifted (centre >= 5 cm above its resting height), \
                    touches the hand and not the table, and moves slower than 5 cm/s, \
-                   continuously for 4 s; fails as `cracked` when one body's contact force \
-                   on it exceeds 8 N (the shell falls apart) and as `dropped` when, once \
+                   continuously for 4 s; fails as `cracked` when the squeeze on the shell \
+                   (sum of contact force magnitudes minus the magnitude of their sum, halved) \
+                   exceeds 8.75 N, a quarter of a hen's egg's 35 N (the shell falls apart) and as `dropped` when, once \
                    lifted 2 cm, it falls back within 1 cm of its resting height or falls \
                    off the table",
     randomization: "robot: end-effector +-2 cm (x, y), +-1.5 cm (z), +-0.1 rad yaw around \
@@ -83,8 +86,10 @@ struct Episode {
     held_secs: f64,
     /// Longest continuous hold, s.
     best_held_secs: f64,
-    /// Strongest load so far.
+    /// Strongest single-body load so far.
     peak: Option<Load>,
+    /// Largest squeeze so far, N.
+    peak_squeeze_n: f64,
     /// The first failure event.
     event: Option<Failure>,
 }
@@ -148,30 +153,33 @@ impl EggTask {
             && !b.shell.touches(sim, &b.table)
     }
 
-    /// Cracks the egg if a load exceeds the threshold; records the peak load.
+    /// Cracks the egg if the squeeze exceeds the threshold; records the peak squeeze and
+    /// the peak single-body load.
     fn check_crack(&mut self, b: &Bound, env: &mut RobotSim) {
         if !b.shell.intact(env.sim()) {
             return;
         }
-        let Some(load) = b.shell.strongest_load(env.sim()) else {
-            return;
-        };
-        if self.episode.peak.is_none_or(|p| load.force_n > p.force_n) {
+        if let Some(load) = b.shell.strongest_load(env.sim())
+            && self.episode.peak.is_none_or(|p| load.force_n > p.force_n)
+        {
             self.episode.peak = Some(load);
         }
-        if load.force_n > self.config.break_force_n {
+        let squeeze_n = b.shell.squeeze_n(env.sim());
+        self.episode.peak_squeeze_n = self.episode.peak_squeeze_n.max(squeeze_n);
+        let break_n = self.config.break_force_n();
+        if squeeze_n > break_n {
             b.shell.break_apart(env.sim_mut());
-            let by = env
-                .sim()
-                .name_of::<BodyId>(load.body.index())
+            let by = b
+                .shell
+                .strongest_load(env.sim())
+                .and_then(|l| env.sim().name_of::<BodyId>(l.body.index()))
                 .unwrap_or("?")
                 .to_owned();
             self.record(Failure::new(
                 "cracked",
                 format!(
-                    "{by} pressed on the egg with {:.2} N (break force {:.2} N) at t = {:.3} s",
-                    load.force_n,
-                    self.config.break_force_n,
+                    "the egg was squeezed with {squeeze_n:.2} N (break force {break_n:.2} N; \
+                     strongest body {by}) at t = {:.3} s",
                     env.sim().time_secs()
                 ),
             ));
@@ -320,7 +328,8 @@ impl Task for EggTask {
         json!({
             "peak_force_n": peak.map(|p| (p.force_n * 1000.0).round() / 1000.0),
             "peak_force_body": by,
-            "break_force_n": self.config.break_force_n,
+            "peak_squeeze_n": (self.episode.peak_squeeze_n * 1000.0).round() / 1000.0,
+            "break_force_n": self.config.break_force_n(),
             "max_lift_m": (self.episode.max_lift_m * 1000.0).round() / 1000.0,
             "best_held_secs": (self.episode.best_held_secs * 10.0).round() / 10.0,
             "intact": self.bound.as_ref().is_some_and(|b| b.shell.intact(env.sim())),

@@ -161,6 +161,35 @@ impl EggShell {
             .collect()
     }
 
+    /// The squeeze on the shell now, N: S = (Σ_i |f_i| − |Σ_i f_i|) / 2 over every contact
+    /// force f_i another body applies to any fragment. It is the compressive part of the
+    /// load: a plate force F of a two-plate compression test gives S = F (the figure
+    /// published breaking forces are quoted in), forces that push the egg one way
+    /// (resting on the table, a single-sided impact, a fingertip over a seam that makes
+    /// two parallel contacts) give S = 0, and a power grasp spread over many phalanges
+    /// counts every contact.
+    pub fn squeeze_n(&self, sim: &Sim) -> f64 {
+        let model = sim.model();
+        let body_of = |g: i32| {
+            usize::try_from(g)
+                .ok()
+                .and_then(|g| usize::try_from(model.geom_bodyid()[g]).ok())
+        };
+        let (mut sum_abs, mut net) = (0.0, Vector3::zeros());
+        for (i, c) in sim.data().contact().iter().enumerate() {
+            let (Some(b1), Some(b2)) = (body_of(c.geom1), body_of(c.geom2)) else {
+                continue;
+            };
+            if self.is_fragment[b1] == self.is_fragment[b2] {
+                continue;
+            }
+            let f = contact_force_world(sim, i);
+            sum_abs += f.norm();
+            net += if self.is_fragment[b2] { f } else { -f };
+        }
+        ((sum_abs - net.norm()) / 2.0).max(0.0)
+    }
+
     /// The strongest of [`EggShell::loads`] (`None` without contacts).
     pub fn strongest_load(&self, sim: &Sim) -> Option<Load> {
         strongest(self.loads(sim))
