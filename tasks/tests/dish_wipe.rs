@@ -125,14 +125,14 @@ fn bad_settings_are_named() {
     let err = cfg.validate().expect_err("bad fraction");
     assert!(err.to_string().contains("clean_fraction"), "{err}");
     let cfg = DishWipeConfig {
-        clean_force_n: -1.0,
+        clean_work_j: -1.0,
         ..DishWipeConfig::default()
     };
     assert!(
         cfg.validate()
             .expect_err("bad force")
             .to_string()
-            .contains("clean_force_n")
+            .contains("clean_work_j")
     );
 }
 
@@ -190,4 +190,46 @@ fn demonstrator_succeeds_on_fixed_seeds() {
             rec.outcome.failure, rec.outcome.metrics
         );
     }
+}
+
+/// A static press clears nothing: the sponge on the plate pushed down with 4 N (about
+/// the demonstrator's press, spread over the sponge's nodes) for 1 s makes many
+/// sponge–plate contacts over the threshold of the old force rule, but no sliding, so
+/// no wiping work. (The demonstrator test above is the other half: a wipe at the
+/// demonstrator's force clears the plate.)
+#[test]
+fn a_static_press_clears_nothing() {
+    const PRESS_N: f64 = 4.0;
+    let (mut task, mut e) = bound_task(episode_seed(0, 3));
+    let dish = task.layout().dish;
+    move_sponge(&task, &mut e, [dish[0], dish[1]], 0.015);
+    settle(&mut task, &mut e, 150);
+    let sim = e.env().sim();
+    let model = sim.model();
+    let nodes: Vec<usize> = (0..usize::try_from(model.ffi().nflexnode).unwrap_or(0))
+        .map(|n| model.flex_nodebodyid()[n] as usize)
+        .collect();
+    let per_node = PRESS_N / nodes.len() as f64;
+    let mut peak_n: f64 = 0.0;
+    for _ in 0..500 {
+        let data = e.env_mut().sim_mut().data_mut();
+        for &b in &nodes {
+            data.xfrc_applied_mut()[b][2] = -per_node;
+        }
+        e.env_mut().step().expect("step");
+        task.after_physics_step(e.env_mut());
+        peak_n = peak_n.max(
+            task.metrics(e.env())["peak_press_n"]
+                .as_f64()
+                .unwrap_or(0.0),
+        );
+    }
+    let work = task.metrics(e.env())["cell_work_j"].clone();
+    eprintln!("static {PRESS_N} N press: peak contact sum {peak_n:.2} N, cell work {work}");
+    assert!(peak_n > PRESS_N, "the press reaches the plate: {peak_n} N");
+    assert_eq!(
+        task.cleared_fraction(),
+        0.0,
+        "a static press cleared dirt: {work}"
+    );
 }
