@@ -33,14 +33,44 @@ fn bound_task(seed: u64) -> (EggTask, RobotSim, EggShell) {
     (task, env, shell)
 }
 
-/// Puts the egg against the palm's inner face, 0.5 mm deep, at rest: the egg touches
-/// only the hand, far above the table.
+/// Deepest penetration of any contact now, m (0 without contacts).
+fn deepest_penetration_m(env: &RobotSim) -> f64 {
+    let contacts = env.sim().data().contact();
+    contacts.iter().map(|c| -c.dist).fold(0.0, f64::max)
+}
+
+/// Puts the egg, long axis along the fingers, in the home hand against the palm side,
+/// where the thumb's and little finger's bases stand proud of the palm face: it is moved
+/// along the palm normal until its deepest contact is 0.03 mm (the shell's stiff contacts
+/// rest 0.015 mm deep on the table; placed 0.5 mm deep, the first step pushes it out with
+/// over 200 N and cracks it). It touches only the hand, far above the table.
 fn egg_against_palm(env: &mut RobotSim, shell: &EggShell) {
     let (ee, quat) = env.robot().ee_pose(env.sim());
-    let palm_face_x = 0.014;
-    let centre = ee + quat * Vector3::new(palm_face_x + EGG_RADIUS_M - 0.0005, 0.0025, 0.0275);
-    shell.set_pose(env.sim_mut(), centre, quat);
-    env.sim_mut().forward();
+    let along_fingers = quat
+        * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2);
+    let depth_m = 0.000_03;
+    let mut place = |env: &mut RobotSim, out_m: f64| {
+        let centre = ee + quat * Vector3::new(out_m, -0.015, 0.035);
+        shell.set_pose(env.sim_mut(), centre, along_fingers);
+        env.sim_mut().forward();
+        deepest_penetration_m(env)
+    };
+    // Deepest penetration falls as the egg moves out along the palm normal (+x).
+    let (mut inside_m, mut outside_m) = (0.0, 0.08);
+    assert!(place(env, inside_m) > depth_m && place(env, outside_m) == 0.0);
+    for _ in 0..50 {
+        let mid = 0.5 * (inside_m + outside_m);
+        if place(env, mid) > depth_m {
+            inside_m = mid;
+        } else {
+            outside_m = mid;
+        }
+    }
+    let deepest = place(env, outside_m);
+    assert!(
+        (0.0..=0.000_05).contains(&deepest) && !env.sim().data().contact().is_empty(),
+        "egg {deepest} m deep"
+    );
 }
 
 fn policy_steps_for(secs: f64, env: &RobotSim) -> usize {
@@ -147,10 +177,28 @@ fn pressing_on_the_egg_cracks_it_and_the_shell_falls_apart() {
         );
     };
     assert_eq!(failure.kind, "cracked", "{failure}");
-    // crushed between the palm and the table (the table's reaction also carries the weight)
-    let by_press = ["rl_dg_palm", "table"]
+    // "the egg was squeezed with S N (break force B N; strongest body X) at t = ..."
+    let number_after = |key: &str| -> f64 {
+        let rest = failure.detail.split(key).nth(1).expect(key);
+        rest.split_whitespace()
+            .next()
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no number after {key:?} in {failure}"))
+    };
+    let squeeze_n = number_after("squeezed with ");
+    let break_n = number_after("break force ");
+    let config = EggConfig::default();
+    assert!(
+        (break_n - config.break_force_n()).abs() < 0.01,
+        "break force {break_n} N, config {} N",
+        config.break_force_n()
+    );
+    assert!(squeeze_n > break_n, "{failure}");
+    // crushed between the flat hand (palm or a finger's base link) and the table (whose
+    // reaction also carries the weight)
+    let by_press = ["strongest body rl_dg_", "strongest body table"]
         .iter()
-        .any(|b| failure.detail.starts_with(b));
+        .any(|b| failure.detail.contains(b));
     assert!(by_press, "{failure}");
     let shell = EggShell::new(env.env().sim()).expect("egg");
     assert!(!shell.intact(env.env().sim()));
@@ -315,3 +363,4 @@ fn the_demonstrator_lifts_and_holds_the_egg_on_fixed_seeds() {
         assert!(rec.outcome.duration_secs <= EGG.episode_secs);
     }
 }
+
