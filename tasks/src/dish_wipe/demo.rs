@@ -70,7 +70,11 @@ pub struct WipeDemo {
     layout: Layout,
     /// Plate top height, m (world).
     dish_top_z_m: f64,
-    /// Commanded depth below the contact height while pressing, m.
+    /// Commanded depth below the contact height while pressing, m. The target is re-set
+    /// below the current contact height at every policy step, so the press is about the
+    /// arm's stiffness times this depth (2,000 N/m × 4.5–6.5 mm: 9–13 N). Deeper presses
+    /// (12–18 mm, tuned under the `osc` law) squash the sponge until the fingertips reach
+    /// the plate and drag it along (13 of 20 seeds failed `dish_moved`).
     depth_m: f64,
     /// Hand joints: open and squeezing.
     open: Vec<f64>,
@@ -132,7 +136,7 @@ impl WipeDemo {
             [GRASP_AHEAD_M - SPONGE_HALF_M + squeeze, -0.027],
             [GRASP_AHEAD_M + SPONGE_HALF_M - squeeze, -0.042],
         );
-        let depth_m = rng.random_range(0.012..0.018);
+        let depth_m = rng.random_range(0.0045..0.0065);
         let pace = rng.random_range(0.9..1.1);
         let mut demo = Self {
             script: WaypointScript::new(env.controller().target().clone()),
