@@ -14,8 +14,11 @@
       shut) and a slide `jar_thread_slide` along it. The equality `jar_thread_pitch` couples
       them: slide = pitch * hinge with pitch 3 mm per turn (4.7746e-4 m/rad), so turning the
       lid counter-clockwise (seen from above, +z) raises it - a right-hand thread. Thread
-      friction: frictionloss 0.06 N m and damping 0.02 N m s/rad on the hinge, so the lid
-      needs a firm grip and wrist torque to turn, and never spins on its own. The hinge has
+      friction: damping 0.02 N m s/rad and dry friction (frictionloss) on the hinge, which
+      the jar-open task sets after every physics step to a preload plus mu * r * |axial load|
+      (JarOpenConfig: 0.2 N m + 0.3 * 0.0225 m * |F|, the coupling's solved force); the
+      0.2 N m here is that preload, for the scene loaded without the task. The lid needs
+      a firm grip and wrist torque to turn, and never spins on its own. The hinge has
       an armature of 2e-3 kg m^2: MuJoCo regularises a joint equality by the SUM of both
       joints' inverse weights (not scaled by the pitch), so a near-massless hinge (1/I ~ 1e5)
       made the coupling so soft that the lid sagged and lifted by millimetres against it;
@@ -56,7 +59,8 @@
       <body name="jar_thread" pos="0 0 0.100">
         <inertial pos="0 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
         <joint name="jar_thread_hinge" type="hinge" axis="0 0 1" range="0 20"
-               frictionloss="0.06" damping="0.02" armature="2e-3"/>
+               frictionloss="0.2" damping="0.02" armature="2e-3"
+               solreffriction="0.004 1" solimpfriction="0.99 0.999 0.001"/>
         <joint name="jar_thread_slide" type="slide" axis="0 0 1" range="-0.001 0.02"/>
       </body>
     </body>

@@ -101,6 +101,16 @@ pub enum SimError {
         /// The value.
         value: Vec<f64>,
     },
+    /// A joint friction that is negative, not finite, or set on a ball or free joint.
+    #[error("frictionloss of joint {joint:?} = {frictionloss}: {rule}")]
+    BadFrictionLoss {
+        /// The joint's name.
+        joint: String,
+        /// The rejected value.
+        frictionloss: f64,
+        /// What it must satisfy.
+        rule: &'static str,
+    },
     /// MuJoCo could not allocate the simulation data.
     #[error("MuJoCo failed to allocate mjData")]
     AllocationFailed,

@@ -16,6 +16,9 @@ use crate::error::SimError;
 use crate::ids::{ActuatorId, BodyId, CameraId, ElementKind, GeomId, JointId, KeyframeId, SiteId};
 use crate::mjcf;
 
+mod constraint;
+mod params;
+
 /// MuJoCo's warnings (all of `mjtWarning` in 3.17), with their names. Each one means
 /// the physics diverged or lost something (inertia, contacts, constraints, controls).
 const PHYSICS_WARNINGS: [(MjtWarning, &str); 7] = [
@@ -36,6 +39,9 @@ pub struct Sim {
     warnings_seen: [i32; PHYSICS_WARNINGS.len()],
     /// The divergence that stopped the Sim, until the next reset.
     diverged: Option<SimError>,
+    /// Between [`Sim::step1`] and [`Sim::step2`]: the constraint rows are new and their
+    /// forces not yet solved.
+    mid_step: bool,
     source_name: String,
 }
 
@@ -71,6 +77,7 @@ impl Sim {
             data,
             warnings_seen: [0; PHYSICS_WARNINGS.len()],
             diverged: None,
+            mid_step: false,
             source_name,
         };
         sim.data.forward();
@@ -189,6 +196,7 @@ impl Sim {
             return Err(SimError::StillDiverged(Box::new(reason.clone())));
         }
         self.data.step1();
+        self.mid_step = true;
         Ok(())
     }
 
@@ -201,73 +209,8 @@ impl Sim {
             return Err(SimError::StillDiverged(Box::new(reason.clone())));
         }
         self.data.step2();
+        self.mid_step = false;
         self.check_divergence()
-    }
-
-    /// Sets the physics timestep (`opt.timestep`).
-    ///
-    /// # Errors
-    /// [`SimError::BadTimestep`] unless it is positive and finite.
-    pub fn set_timestep_secs(&mut self, timestep_secs: f64) -> Result<(), SimError> {
-        if !(timestep_secs.is_finite() && timestep_secs > 0.0) {
-            return Err(SimError::BadTimestep { timestep_secs });
-        }
-        // SAFETY: the timestep is a plain option; changing it changes no size or index.
-        unsafe { self.data.model_mut().opt_mut().timestep = timestep_secs };
-        Ok(())
-    }
-
-    /// Moves a static body (welded to the world: no joints and not mocap, nor any of its
-    /// ancestors) to `pos_m` in its parent's frame (`body_pos`) and recomputes the derived
-    /// quantities. For per-episode scene randomisation such as the table height; the change
-    /// lives in the model, so it survives [`Sim::reset`].
-    ///
-    /// # Errors
-    /// [`SimError::NotStatic`] naming a body that moves, [`SimError::NotFinite`] for a
-    /// non-finite position.
-    pub fn set_static_body_pos(&mut self, body: BodyId, pos_m: [f64; 3]) -> Result<(), SimError> {
-        let name = self
-            .name_of::<BodyId>(body.index())
-            .unwrap_or("?")
-            .to_owned();
-        if pos_m.iter().any(|v| !v.is_finite()) {
-            return Err(SimError::NotFinite {
-                name: format!("position of body {name:?}"),
-                value: pos_m.to_vec(),
-            });
-        }
-        let model = self.model();
-        let static_body = body.index() != 0
-            && model.body_weldid()[body.index()] == 0
-            && model.body_mocapid()[body.index()] < 0;
-        if !static_body {
-            return Err(SimError::NotStatic { name });
-        }
-        // SAFETY: body_pos is a plain per-body parameter; no size or index changes.
-        unsafe { self.data.model_mut().body_pos_mut()[body.index()] = pos_m };
-        self.data.forward();
-        Ok(())
-    }
-
-    /// Sets a geom's colour (`geom_rgba`, in the model, so it survives [`Sim::reset`]),
-    /// e.g. to show cleared dirt in the camera images.
-    ///
-    /// # Errors
-    /// [`SimError::NotFinite`] for a non-finite colour.
-    pub fn set_geom_rgba(&mut self, geom: GeomId, rgba: [f32; 4]) -> Result<(), SimError> {
-        if rgba.iter().any(|v| !v.is_finite()) {
-            let name = self
-                .name_of::<GeomId>(geom.index())
-                .unwrap_or("?")
-                .to_owned();
-            return Err(SimError::NotFinite {
-                name: format!("rgba of geom {name:?}"),
-                value: rgba.iter().map(|&v| f64::from(v)).collect(),
-            });
-        }
-        // SAFETY: geom_rgba is a plain per-geom visual parameter; no size or index changes.
-        unsafe { self.data.model_mut().geom_rgba_mut()[geom.index()] = rgba };
-        Ok(())
     }
 
     /// Runs `n` physics steps, stopping at the first divergence.
@@ -282,6 +225,7 @@ impl Sim {
     /// after writing `qpos` by hand.
     pub fn forward(&mut self) {
         self.data.forward();
+        self.mid_step = false;
     }
 
     /// Resets the data to the model defaults (`mj_resetData`) and clears a divergence.
@@ -314,6 +258,7 @@ impl Sim {
     fn after_reset(&mut self) {
         self.diverged = None;
         self.data.forward();
+        self.mid_step = false;
         self.remember_warnings();
     }
 

@@ -41,7 +41,7 @@ fn twist_lid(env: &mut TaskEnv, jar: &Jar, torque_nm: f64) {
 
 /// Turns the thread past its end (the task frees the lid after the next physics step).
 fn unscrew_fully(env: &mut TaskEnv, jar: &Jar, hold: &Target) {
-    twist_lid(env, jar, 0.4);
+    twist_lid(env, jar, 0.6);
     for _ in 0..40 {
         env.step(hold.clone()).expect("step");
         if !jar.engaged(env.env().sim()) {
@@ -62,8 +62,8 @@ fn the_thread_needs_torque_raises_the_lid_as_it_turns_and_lets_go_at_its_end() {
     let hold = reset_hand_up(&mut env, episode_seed(3, 0));
     let jar = jar(&env);
     let rim_z = jar.rim_pos(env.env().sim()).z;
-    // below the thread's dry friction (0.06 N m) the lid does not turn
-    twist_lid(&mut env, &jar, 0.03);
+    // below the thread's breakaway torque (0.2 N m) the lid does not turn
+    twist_lid(&mut env, &jar, 0.1);
     for _ in 0..3 {
         env.step(hold.clone()).expect("step");
     }
@@ -73,7 +73,7 @@ fn the_thread_needs_torque_raises_the_lid_as_it_turns_and_lets_go_at_its_end() {
         jar.turned_rad(env.env().sim())
     );
     // above it the lid turns and rises by the pitch
-    twist_lid(&mut env, &jar, 0.15);
+    twist_lid(&mut env, &jar, 0.35);
     env.step(hold.clone()).expect("step");
     let sim = env.env().sim();
     let turned = jar.turned_rad(sim);
@@ -99,6 +99,68 @@ fn the_thread_needs_torque_raises_the_lid_as_it_turns_and_lets_go_at_its_end() {
         Status::Running,
         "an unscrewed lid on the jar is no success yet"
     );
+}
+
+/// Pushes the lid down with `push_n` (plus its weight) and raises an external twist in
+/// 0.005 N·m steps, one policy step (0.2 s) each, until the lid slips: turns more than
+/// 5 mrad within one step (below the breakaway torque the soft friction constraint lets it
+/// creep, well under 0.1 mrad per step); returns that torque, N·m, and the axial load the
+/// thread carried just before.
+fn breakaway_nm(push_n: f64) -> (f64, f64) {
+    let mut env = task_env();
+    let hold = reset_hand_up(&mut env, episode_seed(3, 1));
+    let jar = jar(&env);
+    let body = jar.lid.body.index();
+    let mut wrench = |env: &mut TaskEnv, torque_nm: f64| {
+        env.env_mut().sim_mut().data_mut().xfrc_applied_mut()[body] =
+            [0.0, 0.0, -push_n, 0.0, 0.0, torque_nm];
+    };
+    wrench(&mut env, 0.0);
+    env.step(hold.clone()).expect("step");
+    let mut load_n = 0.0;
+    for k in 0..200 {
+        let torque_nm = 0.005 * f64::from(k);
+        load_n = jar.axial_load_n(env.env().sim()).expect("engaged");
+        let before_rad = jar.turned_rad(env.env().sim());
+        wrench(&mut env, torque_nm);
+        env.step(hold.clone()).expect("step");
+        if jar.turned_rad(env.env().sim()) - before_rad > 0.005 {
+            return (torque_nm, load_n);
+        }
+    }
+    panic!("the lid did not turn under 1 N m with {push_n} N on it (load {load_n} N)");
+}
+
+#[test]
+fn the_thread_friction_grows_with_the_axial_load_and_breaks_away_at_a_light_lids_torque() {
+    let config = JarOpenConfig::default();
+    let weight_n = 0.035 * 9.81;
+    let (light_nm, light_load_n) = breakaway_nm(0.0);
+    let (heavy_nm, heavy_load_n) = breakaway_nm(20.0);
+    println!(
+        "breakaway {light_nm:.3} N m at {light_load_n:.2} N axial load, \
+         {heavy_nm:.3} N m at {heavy_load_n:.2} N"
+    );
+    // the thread carries the lid's weight, and the push on top of it
+    assert!((light_load_n.abs() - weight_n).abs() < 0.05, "{light_load_n} N");
+    assert!((heavy_load_n.abs() - (20.0 + weight_n)).abs() < 0.5, "{heavy_load_n} N");
+    // Coulomb: preload + mu r |F|, to the 0.005 N m step (plus the damping's share)
+    for (nm, load_n) in [(light_nm, light_load_n), (heavy_nm, heavy_load_n)] {
+        let expected = config.thread_friction_nm(load_n);
+        assert!(
+            nm >= expected - 1e-9 && nm <= expected + 0.015,
+            "broke away at {nm} N m, the thread law says {expected:.4} N m at {load_n:.2} N"
+        );
+    }
+    let grown = heavy_nm - light_nm;
+    let expected_growth =
+        config.thread_friction_coefficient * config.thread_radius_m * 20.0;
+    assert!(
+        (grown - expected_growth).abs() < 0.02,
+        "20 N more load added {grown:.3} N m, expected {expected_growth:.3} N m"
+    );
+    // the config's stated breakaway range for a light lid, 0.20-0.25 N m
+    assert!((0.20..=0.25).contains(&light_nm), "{light_nm} N m");
 }
 
 #[test]

@@ -18,6 +18,29 @@ pub struct JarOpenConfig {
     /// comes free after 12–19 s, the episode ends after 13–21 s with the 25 s limit);
     /// 1.5 turns would need five or six strokes and a limit over 30 s.
     pub thread_turns: f64,
+    /// Friction coefficient of the thread's flanks, μ: the thread resists turning with
+    /// `thread_preload_nm + μ · thread_radius_m · |F_axial|` (Coulomb friction on the
+    /// flanks under the axial load F_axial the thread carries, updated every physics
+    /// step from the last step's solved load).
+    ///
+    /// Default 0.3, plastic on glass (0.2–0.4). With 8 N of axial load (the most the
+    /// demonstrator's grip puts on the thread) it adds 0.05 N·m.
+    pub thread_friction_coefficient: f64,
+    /// Effective radius of the thread's flanks, m. Default 0.0225: between the neck
+    /// (0.022 m) and the lid's wall (0.023 m) of `assets/objects/jar.xml`.
+    pub thread_radius_m: f64,
+    /// Load-independent part of the thread friction (the seal's preload), N·m: with the
+    /// lid's own weight it sets the breakaway torque.
+    ///
+    /// Default 0.2 N·m, so the lid breaks away at 0.20–0.25 N·m (0–8 N of axial load).
+    /// A real jar lid needs 1–3 N·m, but the Allegro cannot give that: with the thread
+    /// locked (friction 50 N·m), the demonstrator's grasp-and-twist put at most
+    /// 0.83–0.91 N·m on the lid about its axis (seeds 0–2 of run seed 0, the torque of
+    /// the hand's contact forces) before the fingers slipped. 0.2 N·m is about a quarter
+    /// of that, the margin a grip needs to turn the lid rather than slide round it: at
+    /// 0.35 N·m each stroke turns the lid less and 5 of 20 demonstrations ran out of time
+    /// (15/20), at 0.2 N·m 20/20 succeed.
+    pub thread_preload_nm: f64,
     /// An unscrewed lid whose origin is this far below the jar's rim, and which no hand
     /// body touches, has fallen off the jar (success), m.
     ///
@@ -49,6 +72,9 @@ impl Default for JarOpenConfig {
     fn default() -> Self {
         Self {
             thread_turns: 1.0,
+            thread_friction_coefficient: 0.3,
+            thread_radius_m: 0.0225,
+            thread_preload_nm: 0.2,
             fallen_below_rim_m: 0.03,
             lifted_m: 0.02,
             rest_secs: 0.4,
@@ -72,6 +98,14 @@ fn bad(field: &'static str, value: impl std::fmt::Debug, reason: &str) -> TaskEr
         field,
         value: format!("{value:?}"),
         reason: reason.to_owned(),
+    }
+}
+
+fn non_negative(field: &'static str, v: f64) -> Result<(), TaskError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(bad(field, v, "must be finite and >= 0"))
     }
 }
 
@@ -109,6 +143,12 @@ impl JarOpenConfig {
                 "must be at most 3 turns (the thread follower's hinge range is 20 rad)",
             ));
         }
+        non_negative(
+            "jar_open.thread_friction_coefficient",
+            self.thread_friction_coefficient,
+        )?;
+        positive("jar_open.thread_radius_m", self.thread_radius_m)?;
+        non_negative("jar_open.thread_preload_nm", self.thread_preload_nm)?;
         positive("jar_open.fallen_below_rim_m", self.fallen_below_rim_m)?;
         positive("jar_open.lifted_m", self.lifted_m)?;
         positive("jar_open.rest_secs", self.rest_secs)?;
@@ -121,6 +161,12 @@ impl JarOpenConfig {
     /// The initial robot state's ranges.
     pub fn robot_init(&self) -> RobotInit {
         self.robot
+    }
+
+    /// The thread's resisting torque under an axial load, N·m.
+    pub fn thread_friction_nm(&self, axial_load_n: f64) -> f64 {
+        self.thread_preload_nm
+            + self.thread_friction_coefficient * self.thread_radius_m * axial_load_n.abs()
     }
 
     /// The thread length, rad.

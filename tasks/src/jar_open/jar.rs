@@ -6,9 +6,11 @@
 //! The thread follower `jar_thread` sits on the jar's rim with a hinge and a slide about the
 //! jar axis, coupled by the equality `jar_thread_pitch` (slide = pitch · hinge). The lid is a
 //! free body welded to the follower (`jar_lid_thread`) while the thread is engaged; switching
-//! both equalities off lets it come free.
+//! both equalities off lets it come free. The coupling's solved force is the thread's axial
+//! load ([`Jar::axial_load_n`]), from which the task sets the hinge's dry friction
+//! ([`Jar::set_thread_friction_nm`]).
 
-use cgp_env::{BodyId, Sim, SimError};
+use cgp_env::{BodyId, EqualityId, JointId, Sim, SimError};
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::objects::{FreeBody, body_pos, touching};
@@ -31,6 +33,8 @@ pub struct Jar {
     mocap: usize,
     /// The lid (free body).
     pub lid: FreeBody,
+    hinge: JointId,
+    pitch: EqualityId,
     hinge_qpos: usize,
     slide_qpos: usize,
     hinge_dof: usize,
@@ -74,6 +78,8 @@ impl Jar {
         Ok(Self {
             jar,
             mocap,
+            hinge: sim.joint_id("jar_thread_hinge")?,
+            pitch: sim.id::<EqualityId>("jar_thread_pitch")?,
             lid: FreeBody::new(sim, "jar_lid")?,
             hinge_qpos,
             slide_qpos,
@@ -88,6 +94,27 @@ impl Jar {
     /// The thread pitch, m of rise per rad of turn (from the model's coupling).
     pub fn pitch_m_per_rad(&self) -> f64 {
         self.pitch_m_per_rad
+    }
+
+    /// The thread's axial load now, N: the force the pitch coupling puts on the follower's
+    /// slide (`slide = pitch · hinge`, so the coupling row acts on the slide with weight 1),
+    /// as solved in the last physics step; positive holding the lid up. `None` while the
+    /// thread is disengaged or mid-step.
+    pub fn axial_load_n(&self, sim: &Sim) -> Option<f64> {
+        sim.equality_force(self.pitch)
+    }
+
+    /// Sets the thread's dry friction (the hinge's `frictionloss`), N·m.
+    ///
+    /// # Errors
+    /// [`SimError::BadFrictionLoss`] for a negative or non-finite torque.
+    pub fn set_thread_friction_nm(&self, sim: &mut Sim, torque_nm: f64) -> Result<(), SimError> {
+        sim.set_joint_frictionloss(self.hinge, torque_nm)
+    }
+
+    /// The thread's dry friction now, N·m.
+    pub fn thread_friction_nm(&self, sim: &Sim) -> f64 {
+        sim.joint_frictionloss(self.hinge)
     }
 
     /// How far the lid has been unscrewed, rad (the follower's hinge; 0 = shut).

@@ -4,8 +4,12 @@
 //!
 //! The thread is physical (`assets/objects/jar.xml`, see [`jar`]): the lid is a free body
 //! welded to a thread follower whose hinge (about the jar axis) and slide (along it) are
-//! coupled at 3 mm per turn, with dry friction and damping on the hinge, so turning it
-//! takes a firm grip and wrist torque, and it rises as it turns. After
+//! coupled at 3 mm per turn, with damping and dry friction on the hinge, so turning it
+//! takes a firm grip and wrist torque, and it rises as it turns. The friction is
+//! Coulomb-like: after every physics step the task sets it to
+//! [`JarOpenConfig::thread_friction_nm`] of the axial load the thread carried in that
+//! step (a preload plus μ · r · |F_axial|), so pressing the lid down or pulling it up
+//! makes it harder to turn. After
 //! [`JarOpenConfig::thread_turns`] turns the task switches the weld and the coupling off
 //! (after that physics step): the lid is then an ordinary free body that can be lifted away
 //! and fall off — or be put back on the jar.
@@ -136,11 +140,21 @@ impl JarOpenTask {
         }
     }
 
+    /// Sets the thread's friction from the axial load it carried in the last step.
+    fn load_thread(&self, b: &Bound, env: &mut RobotSim) {
+        let load_n = b.jar.axial_load_n(env.sim()).unwrap_or(0.0);
+        let torque_nm = self.config.thread_friction_nm(load_n);
+        // Finite and >= 0 by the validated config and the solver's finite forces; a
+        // diverged step is caught by the Sim itself.
+        let _ = b.jar.set_thread_friction_nm(env.sim_mut(), torque_nm);
+    }
+
     /// Frees the lid once the thread has been turned through its length; tracks the lift.
     fn track_thread(&mut self, b: &Bound, env: &mut RobotSim) {
         let turned = b.jar.turned_rad(env.sim());
         self.episode.max_turned_rad = self.episode.max_turned_rad.max(turned);
         if b.jar.engaged(env.sim()) {
+            self.load_thread(b, env);
             if turned >= self.config.thread_rad() {
                 b.jar.set_engaged(env.sim_mut(), false);
                 let z = b.jar.lid_pos(env.sim()).z;
@@ -198,6 +212,7 @@ impl Task for JarOpenTask {
         let table_z = body_pos(env.sim(), b.table).z;
         b.jar
             .place_shut(env.sim_mut(), Vector3::new(x, y, table_z), yaw);
+        self.load_thread(&b, env);
         self.episode = Episode::default();
         Ok(())
     }
