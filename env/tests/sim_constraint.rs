@@ -51,7 +51,9 @@ fn joint_friction_is_set_obeyed_and_bad_values_are_named() {
     assert!(turned_rad > 0.05, "turned {turned_rad} rad");
 
     for bad in [-0.1, f64::NAN, f64::INFINITY] {
-        let err = sim.set_joint_frictionloss(wheel, bad).expect_err("bad value");
+        let err = sim
+            .set_joint_frictionloss(wheel, bad)
+            .expect_err("bad value");
         assert!(
             matches!(&err, SimError::BadFrictionLoss { joint, .. } if joint == "wheel"),
             "{err}"
@@ -59,9 +61,15 @@ fn joint_friction_is_set_obeyed_and_bad_values_are_named() {
         assert!(err.to_string().contains("wheel"), "{err}");
     }
     let knob: JointId = sim.joint_id("knob").expect("knob");
-    let err = sim.set_joint_frictionloss(knob, 0.1).expect_err("ball joint");
+    let err = sim
+        .set_joint_frictionloss(knob, 0.1)
+        .expect_err("ball joint");
     assert!(err.to_string().contains("\"knob\""), "{err}");
-    assert_eq!(sim.joint_frictionloss(wheel), 0.1, "a rejected value changes nothing");
+    assert_eq!(
+        sim.joint_frictionloss(wheel),
+        0.1,
+        "a rejected value changes nothing"
+    );
 }
 
 #[test]

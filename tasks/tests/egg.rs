@@ -46,10 +46,10 @@ fn deepest_penetration_m(env: &RobotSim) -> f64 {
 /// over 200 N and cracks it). It touches only the hand, far above the table.
 fn egg_against_palm(env: &mut RobotSim, shell: &EggShell) {
     let (ee, quat) = env.robot().ee_pose(env.sim());
-    let along_fingers = quat
-        * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2);
+    let along_fingers =
+        quat * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2);
     let depth_m = 0.000_03;
-    let mut place = |env: &mut RobotSim, out_m: f64| {
+    let place = |env: &mut RobotSim, out_m: f64| {
         let centre = ee + quat * Vector3::new(out_m, -0.015, 0.035);
         shell.set_pose(env.sim_mut(), centre, along_fingers);
         env.sim_mut().forward();
@@ -363,4 +363,3 @@ fn the_demonstrator_lifts_and_holds_the_egg_on_fixed_seeds() {
         assert!(rec.outcome.duration_secs <= EGG.episode_secs);
     }
 }
-

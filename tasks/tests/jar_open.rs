@@ -111,7 +111,7 @@ fn breakaway_nm(push_n: f64) -> (f64, f64) {
     let hold = reset_hand_up(&mut env, episode_seed(3, 1));
     let jar = jar(&env);
     let body = jar.lid.body.index();
-    let mut wrench = |env: &mut TaskEnv, torque_nm: f64| {
+    let wrench = |env: &mut TaskEnv, torque_nm: f64| {
         env.env_mut().sim_mut().data_mut().xfrc_applied_mut()[body] =
             [0.0, 0.0, -push_n, 0.0, 0.0, torque_nm];
     };
@@ -142,8 +142,14 @@ fn the_thread_friction_grows_with_the_axial_load_and_breaks_away_at_a_light_lids
          {heavy_nm:.3} N m at {heavy_load_n:.2} N"
     );
     // the thread carries the lid's weight, and the push on top of it
-    assert!((light_load_n.abs() - weight_n).abs() < 0.05, "{light_load_n} N");
-    assert!((heavy_load_n.abs() - (20.0 + weight_n)).abs() < 0.5, "{heavy_load_n} N");
+    assert!(
+        (light_load_n.abs() - weight_n).abs() < 0.05,
+        "{light_load_n} N"
+    );
+    assert!(
+        (heavy_load_n.abs() - (20.0 + weight_n)).abs() < 0.5,
+        "{heavy_load_n} N"
+    );
     // Coulomb: preload + mu r |F|, to the 0.005 N m step (plus the damping's share)
     for (nm, load_n) in [(light_nm, light_load_n), (heavy_nm, heavy_load_n)] {
         let expected = config.thread_friction_nm(load_n);
@@ -153,8 +159,7 @@ fn the_thread_friction_grows_with_the_axial_load_and_breaks_away_at_a_light_lids
         );
     }
     let grown = heavy_nm - light_nm;
-    let expected_growth =
-        config.thread_friction_coefficient * config.thread_radius_m * 20.0;
+    let expected_growth = config.thread_friction_coefficient * config.thread_radius_m * 20.0;
     assert!(
         (grown - expected_growth).abs() < 0.02,
         "20 N more load added {grown:.3} N m, expected {expected_growth:.3} N m"
