@@ -1,5 +1,6 @@
 //! `cgp sensors`: a robot's tactile sensing — the taxel layout with its regions, or the
-//! Digit360 sensors — as a table or as JSON.
+//! Digit360 sensors — as a table or as JSON; with `--audit`, physical probes pressed on
+//! the model measure what the sensors really report (`cgp_env::tactile::audit`).
 
 use std::process::ExitCode;
 
@@ -20,6 +21,11 @@ pub struct SensorsArgs {
     /// Also write a rerun view of the taxel layout (positions, normals, regions) at home.
     #[arg(long)]
     pub rrd: Option<std::path::PathBuf>,
+    /// Press probes on every taxel and on the back and sides of every hand geom (taxel
+    /// array), or objects of 20 g and 2 kg, a mesh and a flex on every dome (Digit360),
+    /// and report what the sensors read.
+    #[arg(long)]
+    pub audit: bool,
 }
 
 /// Lists the robot's tactile sensors.
@@ -27,6 +33,9 @@ pub struct SensorsArgs {
 /// # Errors
 /// An unknown robot or a sensor that cannot be built.
 pub fn run(args: &SensorsArgs) -> anyhow::Result<ExitCode> {
+    if args.audit {
+        return audit(args);
+    }
     let env = RobotSim::load(&args.robot)?;
     let tactile = TactileSensor::for_robot(&env)?;
     if let (Some(path), TactileSensor::Array(array)) = (&args.rrd, &tactile) {
@@ -88,6 +97,94 @@ pub fn run(args: &SensorsArgs) -> anyhow::Result<ExitCode> {
                 s["height"],
                 s["width"],
                 s["gel_geom"].as_str().unwrap_or("")
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `cgp sensors --audit`.
+fn audit(args: &SensorsArgs) -> anyhow::Result<ExitCode> {
+    use cgp_env::robot::{TactileKind, robot_spec};
+    use cgp_env::tactile::audit::{digit, taxels};
+    let spec = robot_spec(&args.robot)?;
+    match spec.tactile_kind {
+        TactileKind::TaxelArray => {
+            let report = taxels::audit(spec)?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+                return Ok(ExitCode::SUCCESS);
+            }
+            println!(
+                "{} taxel audit: {} taxels, a {:.0} mm probe pressed at {} N on each and on {} points off the skin ({} not reachable)",
+                report.robot,
+                report.taxels,
+                report.probe_radius_m * 2e3,
+                report.press_force_n,
+                report.off_skin_presses,
+                report.off_skin_unreachable
+            );
+            println!("  taxels never lit:          {}", report.never_lit.len());
+            for (k, region) in &report.never_lit {
+                println!("    taxel {k} ({region})");
+            }
+            println!("  most negative normal:      {:.3e} N", report.min_normal_n);
+            println!(
+                "  largest taxel normal:      {:.3} N",
+                report.max_taxel_normal_n
+            );
+            println!(
+                "  worst conservation error:  {:.2e} (relative)",
+                report.worst_conservation_rel
+            );
+            println!(
+                "  unsensed fraction:         {:.4} on the skin, {:.4} off it ({} off-skin presses lit a taxel)",
+                report.on_skin_unsensed_fraction,
+                report.off_skin_unsensed_fraction,
+                report.off_skin_leaks.len()
+            );
+            for p in &report.object_presses {
+                println!(
+                    "  {:<4} on {:<15} {:>3} taxels lit, {:.2} N sensed, {} without geometry",
+                    p.object, p.region, p.lit_taxels, p.sensed_n, p.unmodelled_contacts
+                );
+            }
+        }
+        TactileKind::Digit360 => {
+            let report = digit::audit(spec)?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+                return Ok(ExitCode::SUCCESS);
+            }
+            println!(
+                "{} Digit360 audit: objects pressed on each dome",
+                report.robot
+            );
+            println!(
+                "  {:<7} {:<13} {:>6} {:>9} {:>9} {:>7}",
+                "sensor", "object", "force", "read (N)", "depth mm", "px"
+            );
+            for p in &report.presses {
+                println!(
+                    "  {:<7} {:<13} {:>6.1} {:>9.3} {:>9.3} {:>7}",
+                    p.sensor,
+                    p.object,
+                    p.force_n,
+                    p.read_normal_n,
+                    p.max_depth_m * 1e3,
+                    p.image_px
+                );
+            }
+            println!(
+                "  depth, 20 g vs 2 kg at the same force: worst {:.1} % apart",
+                report.worst_mass_depth_rel * 100.0
+            );
+            println!(
+                "  mesh images: {}, flex images: {}; shear changes {} px held, {} px sliding",
+                report.mesh_imaged,
+                report.flex_imaged,
+                report.sheared_vs_static_px,
+                report.sliding_vs_static_px
             );
         }
     }

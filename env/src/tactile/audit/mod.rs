@@ -167,7 +167,8 @@ pub(crate) fn add_mesh_cube_slider(
         .with_mass(mass_kg);
 }
 
-/// Adds a 3 × 3 × 2 trilinear flex grid (16 × 16 × 8 mm, 10 g) centred at `centre`.
+/// Adds a 3 × 3 × 2 trilinear flex grid (16 × 16 × 8 mm, 10 g, edge equalities) at
+/// `centre`.
 pub(crate) fn add_flex_grid(spec: &mut MjSpec, name: &str, centre: &Vector3<f64>) {
     let config = MjFlexcompConfig {
         r#type: Some("grid"),
@@ -177,6 +178,9 @@ pub(crate) fn add_flex_grid(spec: &mut MjSpec, name: &str, centre: &Vector3<f64>
         spacing: Some([0.008, 0.008, 0.008]),
         radius: 0.003,
         mass: 0.01,
+        // Edge equalities keep the grid's shape without flex elasticity (which needs the
+        // discrete integrator in MuJoCo 3.17); it still deforms at its contacts.
+        equality: 1,
         pos: Some([centre.x, centre.y, centre.z]),
         ..MjFlexcompConfig::default()
     };
