@@ -26,9 +26,9 @@ pub const DG5F_TAXELS: usize = 748;
 
 /// The palm's regions: name, geom, taxels (168 in all).
 const PALM: [(&str, &str, usize); 3] = [
-    ("palm", "rl_dg_palm_col_a", 84),
-    ("palm_thenar", "rl_dg_1_1_col", 24),
-    ("palm_hypothenar", "rl_dg_5_1_col", 60),
+    ("palm", "rl_dg_palm_col_a", 81),
+    ("palm_thenar", "rl_dg_1_1_col", 4),
+    ("palm_hypothenar", "rl_dg_5_1_col", 83),
 ];
 
 /// Phalanx name, link suffix, taxels, and how far onto the distal cap the patch runs.

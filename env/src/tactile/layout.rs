@@ -18,9 +18,8 @@
 //! if any taxel of any patch lies within 0.5 mm of the inside of a geom that can never
 //! collide with its own (at home and across the joints that move one against the other).
 //!
-//! Each region also has a **cover radius**: 0.75 × the largest distance from a taxel to
-//! its nearest neighbour. A contact is on the skin when a taxel facing it lies within
-//! that radius (see [`super::TaxelArray`]).
+//! Each taxel also has a **cover radius**, the half-diagonal of its cell. A contact is on
+//! the skin when a taxel facing it lies within that taxel's radius (see [`super::spread`]).
 //!
 //! Every taxel has a position, an outward normal and a tangent frame (`t1` along the
 //! finger towards the tip, `t2 = n × t1`), all in its geom's local frame; world values
@@ -97,6 +96,8 @@ impl RegionSpec {
 /// One taxel, in its geom's frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Taxel {
+    /// How far from the taxel a contact still lies on its skin, m (its cell's reach).
+    pub cover_radius_m: f64,
     /// Index of its region in [`TaxelLayout::regions`].
     pub region: usize,
     /// Position on the geom surface, m, geom frame.
@@ -121,8 +122,6 @@ pub struct Region {
     pub geom: GeomId,
     /// The region's taxels, as a range of taxel indices.
     pub taxels: std::ops::Range<usize>,
-    /// How far from a taxel a contact still lies on this skin, m.
-    pub cover_radius_m: f64,
 }
 
 /// What can be wrong with a layout spec against a model.
@@ -297,11 +296,11 @@ impl TaxelLayout {
                     });
                 }
             }
+            set_cover_radii(&mut taxels[start..]);
             regions.push(Region {
                 name: spec.name,
                 geom_name: spec.geom,
                 geom,
-                cover_radius_m: COVER_FRACTION * max_cell_half_diagonal(&taxels[start..]),
                 taxels: start..taxels.len(),
             });
         }
@@ -353,28 +352,33 @@ fn exposure_of(sim: &Sim, spec: &RegionSpec, g: usize) -> Result<Exposure, Layou
     })
 }
 
-/// The largest half-diagonal of a taxel's cell, m: for each taxel, its nearest neighbour
-/// at `d1` and its nearest neighbour more than 60° away from that direction at `d2` span
-/// a cell of half-diagonal `½ √(d1² + d2²)` (half a pitch on a square grid's diagonal).
-fn max_cell_half_diagonal(taxels: &[Taxel]) -> f64 {
+/// Sets each taxel's cover radius to its cell's half-diagonal: its nearest neighbour at
+/// `d1` and its nearest neighbour more than 60° away from that direction at `d2` span a
+/// cell of half-diagonal `½ √(d1² + d2²)` (on a square grid, the farthest a point of the
+/// cell lies from its taxel). Both spacings are capped at 1.5 × the region's median
+/// nearest-neighbour spacing, so a taxel at the edge of an island of skin does not reach
+/// across the gap to the next one.
+fn set_cover_radii(taxels: &mut [Taxel]) {
     let p: Vec<Vector3<f64>> = taxels.iter().map(|t| Vector3::from(t.pos)).collect();
-    let mut worst: f64 = 0.0;
-    for i in 0..p.len() {
-        let nearest = |filter: &dyn Fn(&Vector3<f64>) -> bool| {
-            (0..p.len())
-                .filter(|&j| j != i && filter(&(p[j] - p[i])))
-                .map(|j| p[j] - p[i])
-                .min_by(|a, b| a.norm().total_cmp(&b.norm()))
-        };
-        let Some(first) = nearest(&|_| true) else {
-            continue;
-        };
-        let d1 = first.norm();
-        let d2 = nearest(&|v| v.normalize().dot(&first.normalize()).abs() < 0.5)
-            .map_or(d1, |v| v.norm());
-        worst = worst.max(0.5 * (d1 * d1 + d2 * d2).sqrt());
+    let nearest = |i: usize, filter: &dyn Fn(&Vector3<f64>) -> bool| {
+        (0..p.len())
+            .filter(|&j| j != i && filter(&(p[j] - p[i])))
+            .map(|j| p[j] - p[i])
+            .min_by(|a, b| a.norm().total_cmp(&b.norm()))
+    };
+    let mut nn: Vec<f64> = (0..p.len())
+        .filter_map(|i| nearest(i, &|_| true).map(|v| v.norm()))
+        .collect();
+    nn.sort_by(f64::total_cmp);
+    let cap = 1.5 * nn.get(nn.len() / 2).copied().unwrap_or(0.0);
+    for (i, t) in taxels.iter_mut().enumerate() {
+        let Some(first) = nearest(i, &|_| true) else { continue };
+        let d1 = first.norm().min(cap);
+        let d2 = nearest(i, &|v| v.normalize().dot(&first.normalize()).abs() < 0.5)
+            .map_or(d1, |v| v.norm())
+            .min(cap);
+        t.cover_radius_m = COVER_FRACTION * 0.5 * (d1 * d1 + d2 * d2).sqrt();
     }
-    worst
 }
 
 /// A box face: its outward normal, tangents and half-extents along them.
@@ -572,6 +576,7 @@ fn box_face_patch(
 fn taxel(region: usize, pos: Vector3<f64>, normal: Vector3<f64>, t1: Vector3<f64>) -> Taxel {
     let t2 = normal.cross(&t1);
     Taxel {
+        cover_radius_m: 0.0,
         region,
         pos: pos.into(),
         normal: normal.into(),

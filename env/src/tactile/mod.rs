@@ -225,7 +225,7 @@ impl TaxelArray {
         let (pg, rg) = geom_pose(sim.data().geom_xpos()[g], &sim.data().geom_xmat()[g]);
         self.layout.taxels[r.taxels.clone()].iter().any(|t| {
             (rg * Vector3::from(t.normal)).dot(n) >= std::f64::consts::FRAC_1_SQRT_2
-                && (pg + rg * Vector3::from(t.pos) - p).norm() <= r.cover_radius_m * margin
+                && (pg + rg * Vector3::from(t.pos) - p).norm() <= t.cover_radius_m * margin
         })
     }
 
@@ -309,6 +309,7 @@ impl TaxelArray {
                 .map(|t| WorldTaxel {
                     pos: pg + rg * Vector3::from(t.pos),
                     normal: rg * Vector3::from(t.normal),
+                    cover_radius_m: t.cover_radius_m,
                 })
                 .collect();
         }
@@ -321,7 +322,6 @@ impl TaxelArray {
             sim,
             &self.world_taxels[region],
             at,
-            r.cover_radius_m,
             self.config.skin_m,
             &mut self.gaps,
             &mut self.weights,

@@ -6,9 +6,9 @@
 //!
 //! ```text
 //! facing(k)  ⇔  n_k · n ≥ cos θ_max,     θ_max = atan(1/μ)
-//! on skin    ⇔  ∃ k facing with |x_k − p| ≤ ρ          (ρ: the region's cover radius)
+//! on skin    ⇔  ∃ k facing with |x_k − p| ≤ ρ_k        (ρ_k: taxel k's cover radius)
 //! w_k        = max(0, s − gap_k)   for facing k with |x_k − p| ≤ R       (geometry)
-//!            = max(0, 1.5ρ − |x_k − p|)   for facing k, if every w_k above is 0
+//!            = max(0, 1.5ρ_k − |x_k − p|)   for facing k, if every w_k above is 0
 //! f_k       += f · w_k / Σ w
 //! ```
 //!
@@ -19,8 +19,8 @@
 //!
 //! **Why these rules hold the guarantees.**
 //! - *Coverage*: a contact off the skin (the back or the side of a finger, the back of
-//!   the palm) finds no facing taxel within ρ; its force goes to `unsensed_force_n`,
-//!   never to a taxel.
+//!   the palm) finds no facing taxel within its ρ_k; its force goes to
+//!   `unsensed_force_n`, never to a taxel.
 //! - *Compressive normals*: MuJoCo's contact force lies in its friction cone,
 //!   `|f_t| ≤ μ f_n`, so for a taxel at angle θ ≤ θ_max from the contact normal,
 //!   `−f · n_k ≥ f_n (cos θ − μ sin θ) ≥ 0`. Every taxel reading is a sum of such terms.
@@ -45,6 +45,8 @@ const RAY_INSIDE_M: f64 = 0.02;
 pub(crate) struct WorldTaxel {
     pub pos: Vector3<f64>,
     pub normal: Vector3<f64>,
+    /// Its cover radius ρ_k, m.
+    pub cover_radius_m: f64,
 }
 
 /// One contact as seen from a sensorised geom.
@@ -77,7 +79,6 @@ pub(crate) fn weights(
     sim: &Sim,
     taxels: &[WorldTaxel],
     contact: &ContactOnSkin,
-    cover_radius_m: f64,
     skin_m: f64,
     gaps: &mut [f64],
     weights: &mut Vec<f64>,
@@ -91,7 +92,7 @@ pub(crate) fn weights(
     let on_skin = taxels
         .iter()
         .zip(&distance)
-        .any(|(t, &d)| d <= cover_radius_m && facing(t));
+        .any(|(t, &d)| d <= t.cover_radius_m && facing(t));
     weights.clear();
     weights.resize(taxels.len(), 0.0);
     if !on_skin {
@@ -125,7 +126,7 @@ pub(crate) fn weights(
     if total <= 0.0 {
         for (k, t) in taxels.iter().enumerate() {
             if facing(t) {
-                weights[k] = (1.5 * cover_radius_m - distance[k]).max(0.0);
+                weights[k] = (1.5 * t.cover_radius_m - distance[k]).max(0.0);
             }
         }
         total = weights.iter().sum();
