@@ -1,15 +1,20 @@
 //! The DG-5F whole-hand taxel array: 748 taxels over the palm and the inner surfaces of
 //! the proximal, middle and distal phalanx and the fingertip pad of all five fingers.
 //!
-//! | region | geom | grid | taxels |
+//! | region | geom | layout | taxels |
 //! | --- | --- | --- | --- |
-//! | palm | `rl_dg_palm_col_a`, exposed part of the +x face | spread evenly | PALM |
-//! | thenar | `rl_dg_1_1_col` (thumb metacarpal block), exposed part of its +x face | spread evenly | THENAR |
-//! | hypothenar | `rl_dg_5_1_col` (little-finger metacarpal block), exposed part of its +x face | spread evenly | HYPOTHENAR |
-//! | each finger, proximal phalanx | `rl_dg_<f>_2_col` | 9 × 4 over 120° | 36 |
-//! | each finger, middle phalanx | `rl_dg_<f>_3_col` | 9 × 4 over 120° | 36 |
-//! | each finger, distal phalanx | `rl_dg_<f>_4_col` | 6 × 4 over 120° | 24 |
-//! | each finger, fingertip pad | `rl_dg_<f>_tip_col`, over 80 % of the cap | 5 × 4 over 120° | 20 |
+//! | palm | `rl_dg_palm_col_a`, exposed part of the +x face | spread evenly, 4.4 mm pitch | 81 |
+//! | thenar | `rl_dg_1_1_col` (thumb metacarpal block), exposed part of its +x face | spread evenly | 4 |
+//! | hypothenar | `rl_dg_5_1_col` (little-finger metacarpal block), exposed part of its +x face | spread evenly | 83 |
+//! | each finger, proximal phalanx | `rl_dg_<f>_2_col` | 120° of the capsule over its exposed stretch (4 × 9; thumb 3 × 12) | 36 |
+//! | each finger, middle phalanx | `rl_dg_<f>_3_col` | as above (6 × 6) | 36 |
+//! | each finger, distal phalanx | `rl_dg_<f>_4_col` | as above (3 × 8; thumb and little 4 × 6) | 24 |
+//! | each finger, fingertip pad | `rl_dg_<f>_tip_col`, onto 80 % of the cap | as above (4 × 5) | 20 |
+//!
+//! A phalanx's exposed stretch is what stays clear of its neighbours over the whole joint
+//! range: the knuckle housing covers the base of a proximal phalanx when it flexes, and
+//! the next phalanx covers the skin just before a joint at ±90°. The grid's rows and
+//! columns are chosen for an even pitch over that stretch (`layout::Patch::Capsule`).
 //!
 //! The palm surface is three geoms: the thumb's and the little finger's metacarpal blocks
 //! stand proud of the palm box and hide part of its face (and sweep over more of it as
