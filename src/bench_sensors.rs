@@ -4,7 +4,9 @@
 //!   (`mj_step` + controller) it follows, with the DG-5F pressed onto the table;
 //! - Digit360: frame time per sensor, with the Allegro's domes pressed onto the table and
 //!   without contact;
-//! - cameras: one RGB frame at the CPU default (90 × 160) and at the paper's sizes.
+//! - cameras: one RGB frame at the CPU default (90 × 160) and at the paper's sizes;
+//! - the geometry queries both tactile sensors use: one MuJoCo ray cast against a finger
+//!   capsule, a palm box, an egg shell fragment (mesh) and the dish-wipe sponge (flex).
 
 use std::process::ExitCode;
 use std::time::Instant;
@@ -44,7 +46,8 @@ pub fn run(args: &SensorBenchArgs) -> anyhow::Result<ExitCode> {
     let tactile = tactile_array(args)?;
     let digit = digit360(args)?;
     let cameras = cameras(args)?;
-    let report = json!({"tactile_array": tactile, "digit360": digit, "cameras": cameras});
+    let rays = ray_queries(args)?;
+    let report = json!({"tactile_array": tactile, "digit360": digit, "cameras": cameras, "ray_queries": rays});
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -62,6 +65,14 @@ pub fn run(args: &SensorBenchArgs) -> anyhow::Result<ExitCode> {
             digit["sensors_in_contact"],
             digit["free_ms_per_sensor"].as_f64().unwrap_or(0.0)
         );
+        for r in rays.as_array().into_iter().flatten() {
+            println!(
+                "ray query against a {} ({}): {:.0} ns per ray",
+                r["surface"].as_str().unwrap_or(""),
+                r["what"].as_str().unwrap_or(""),
+                r["ns_per_ray"].as_f64().unwrap_or(0.0)
+            );
+        }
         for c in cameras.as_array().into_iter().flatten() {
             println!(
                 "camera {} {}x{}: {:.3} ms per frame",
@@ -174,6 +185,89 @@ fn cameras(args: &SensorBenchArgs) -> anyhow::Result<serde_json::Value> {
             samples.push(t0.elapsed().as_secs_f64() / frames as f64);
         }
         rows.push(json!({"camera": label, "height": size.height, "width": size.width, "ms_per_frame": median(&mut samples) * 1e3}));
+    }
+    Ok(json!(rows))
+}
+
+/// Time per ray cast of `cgp_env::tactile::query::ray` against one surface of each kind:
+/// rays from 64 points on a 3 cm sphere around the surface's centre, aimed at it.
+fn ray_queries(args: &SensorBenchArgs) -> anyhow::Result<serde_json::Value> {
+    use cgp_env::tactile::query::{Surface, ray};
+    use nalgebra::Vector3;
+    let scene = |name: &str| -> anyhow::Result<cgp_env::Sim> {
+        Ok(cgp_env::Sim::from_file(
+            cgp_env::robot::assets_dir().join(name),
+        )?)
+    };
+    let egg = scene("scenes/egg.xml")?;
+    let dish = scene("scenes/dish_wipe.xml")?;
+    let cases: Vec<(&str, &str, &cgp_env::Sim, Surface)> = vec![
+        (
+            "capsule",
+            "rl_dg_2_2_col",
+            &egg,
+            Surface::Geom(egg.geom_id("rl_dg_2_2_col")?.index()),
+        ),
+        (
+            "box",
+            "rl_dg_palm_col_a",
+            &egg,
+            Surface::Geom(egg.geom_id("rl_dg_palm_col_a")?.index()),
+        ),
+        (
+            "mesh",
+            "egg_frag_0_geom",
+            &egg,
+            Surface::Geom(egg.geom_id("egg_frag_0_geom")?.index()),
+        ),
+        ("flex", "sponge", &dish, Surface::Flex(0)),
+    ];
+    let mut rows = Vec::new();
+    for (surface, what, sim, target) in cases {
+        let centre = match target {
+            Surface::Geom(g) => Vector3::from(sim.data().geom_xpos()[g]),
+            Surface::Flex(f) => {
+                let (adr, n) = (
+                    sim.model().flex_vertadr()[f] as usize,
+                    sim.model().flex_vertnum()[f] as usize,
+                );
+                (adr..adr + n)
+                    .map(|v| Vector3::from(sim.data().flexvert_xpos()[v]))
+                    .sum::<Vector3<f64>>()
+                    / n as f64
+            }
+        };
+        let origins: Vec<Vector3<f64>> = (0..64)
+            .map(|i| {
+                let (a, b) = (i as f64 * 2.399, (i as f64 + 0.5) / 64.0 * 2.0 - 1.0);
+                let r = (1.0 - b * b).sqrt();
+                centre + Vector3::new(r * a.cos(), r * a.sin(), b) * 0.03
+            })
+            .collect();
+        let mut hits = 0;
+        let mut samples = Vec::new();
+        for _ in 0..args.repeats {
+            let t0 = Instant::now();
+            for _ in 0..args.steps.max(10) / 10 {
+                for o in &origins {
+                    let d = (centre - o).normalize();
+                    hits += usize::from(matches!(
+                        ray(sim, target, o, &d),
+                        cgp_env::tactile::query::Hit::At(_)
+                    ));
+                }
+            }
+            samples.push(
+                t0.elapsed().as_secs_f64() / (origins.len() * (args.steps.max(10) / 10)) as f64,
+            );
+        }
+        anyhow::ensure!(
+            hits > 0,
+            "no ray hit the {surface} {what}: the benchmark measures nothing"
+        );
+        rows.push(
+            json!({"surface": surface, "what": what, "ns_per_ray": median(&mut samples) * 1e9}),
+        );
     }
     Ok(json!(rows))
 }

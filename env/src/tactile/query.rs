@@ -8,10 +8,12 @@
 //! flex's elements, on the vertex positions of this step). These read the same sizes,
 //! poses and deformed vertices the collider uses, so a taxel's or a gel pixel's contact
 //! surface is exactly the one that produced the contact force, with no copy of the
-//! geometry to keep in sync. parry3d would need every mesh and every flex re-triangulated
-//! into its own shapes at every step (the flex deforms); measured here, `mju_rayGeom`
-//! costs 40–90 ns per ray for the primitives and `mj_rayMesh` 0.3–1 µs on the egg's
-//! fragments (`cgp bench sensors`), below what a BVH rebuild alone would cost per step.
+//! geometry to keep in sync, and the deforming flex needs no rebuilt BVH each step, as a
+//! parry3d trimesh copy of it would. Measured with `cgp bench sensors` (2-core CPU, while
+//! a collection shared it): a ray costs 53 ns against a finger capsule, 30 ns against the
+//! palm box, 0.73 µs against an egg shell fragment (mesh) and 2.9 µs against the
+//! dish-wipe sponge (flex). Agreement with the collider is tested: the gap a ray finds
+//! between two overlapping primitives is MuJoCo's own contact distance (query tests).
 //!
 //! A ray that starts inside a convex shape reports where it leaves it, which is what the
 //! sensors want: they cast from outside the skin towards the sensor, and the first
@@ -22,6 +24,14 @@ use mujoco_rs::prelude::MjtGeomBase as G;
 use nalgebra::Vector3;
 
 use crate::sim::Sim;
+
+/// What of a flex a ray meets: its vertex spheres (radius `flex_radius`) and its faces.
+/// Its edges as capsules would close the gaps between the vertex spheres along the
+/// edges, but cost 9× as much (measured on the dish-wipe sponge: 0.36 µs for the vertices,
+/// 2.9 µs with the faces, 25 µs with the edges too), and the faces already cover them.
+const FLEX_VERTICES: bool = true;
+const FLEX_EDGES: bool = false;
+const FLEX_FACES: bool = true;
 
 /// One side of a contact: a geom or a flex.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -100,9 +110,9 @@ pub fn ray(sim: &Sim, surface: Surface, origin: &Vector3<f64>, dir: &Vector3<f64
                     model.ffi(),
                     data.ffi(),
                     0,
-                    true,
-                    true,
-                    true,
+                    FLEX_VERTICES,
+                    FLEX_EDGES,
+                    FLEX_FACES,
                     false,
                     f as i32,
                     &pnt,
@@ -163,6 +173,44 @@ mod tests {
         <geom name="b" type="box" size="0.01 0.02 0.03" pos="1 0 0"/>
         <geom name="m" type="mesh" mesh="tet" pos="2 0 0"/>
       </worldbody></mujoco>"#;
+
+    /// The gap a ray finds from one shape's surface to an overlapping one, along the
+    /// contact normal at the deepest point, is MuJoCo's own contact distance.
+    #[test]
+    fn the_ray_gap_agrees_with_mujocos_contact_distance() {
+        let xml = r#"<mujoco><asset><mesh name="cube" vertex="-0.01 -0.01 -0.01 0.01 -0.01 -0.01 -0.01 0.01 -0.01 0.01 0.01 -0.01 -0.01 -0.01 0.01 0.01 -0.01 0.01 -0.01 0.01 0.01 0.01 0.01 0.01"/></asset>
+          <worldbody>
+            <geom name="floor_box" type="box" size="0.05 0.05 0.02"/>
+            <body pos="0 0 0.028"><freejoint/><geom name="ball" type="sphere" size="0.01"/></body>
+            <body pos="0.03 0 0.0285"><freejoint/><geom name="cube" type="mesh" mesh="cube"/></body>
+          </worldbody></mujoco>"#;
+        let sim = Sim::from_xml_str(xml).unwrap();
+        let floor = sim.geom_id("floor_box").unwrap().index();
+        let mut checked = 0;
+        for (i, c) in sim.data().contact().iter().enumerate() {
+            let other = if c.geom1 as usize == floor {
+                c.geom2
+            } else {
+                c.geom1
+            } as usize;
+            // The floor's surface point under the contact, and its outward normal (+z).
+            let n = Vector3::z();
+            let p = Vector3::new(c.pos[0], c.pos[1], 0.02);
+            let gap = normal_gap(&sim, Surface::Geom(other), &p, &n, 0.01, 0.01)
+                .unwrap()
+                .unwrap();
+            assert!(
+                (gap - c.dist).abs() < 1e-6,
+                "contact {i}: ray gap {gap} vs MuJoCo's distance {}",
+                c.dist
+            );
+            checked += 1;
+        }
+        assert!(
+            checked >= 2,
+            "both shapes touch the box ({checked} contacts)"
+        );
+    }
 
     #[test]
     fn rays_hit_primitives_and_meshes_where_the_surface_is() {
