@@ -9,7 +9,9 @@
 //! on the box pose, at 5 Hz), the palm following the curl along the precomputed key table
 //! ([`super::plan`]); the commanded pads are kept just inside the face where the box
 //! actually is, and a slow admittance loop on the measured fingertip force raises or lowers
-//! the palm so the pads press with about 2 N (pressing harder only pins the box down).
+//! the palm so the pads press with about 2 N (pressing harder only pins the box down); its
+//! gain and the lead are the hand's own ([`FlipHand::grip_gain_m_per_n`],
+//! [`FlipHand::lead_deg`]), matched to the pad stiffness under the arm's impedance law.
 //! Once the box is past its balance angle (65.6°) the fingers let go,
 //! the hand backs off and rises, and the box drops onto its end and stands on its own.
 //!
@@ -133,8 +135,8 @@ impl BoxFlipDemo {
             approach_secs: rng.random_range(1.4..1.9),
             descend_secs: rng.random_range(0.6..0.8),
             rate_degps: rng.random_range(25.0..32.0),
-            lead_deg: rng.random_range(40.0..50.0),
-            release_deg: rng.random_range(68.0..72.0),
+            lead_deg: rng.random_range(hand.lead_deg[0]..hand.lead_deg[1]),
+            release_deg: rng.random_range(hand.release_deg[0]..hand.release_deg[1]),
             flip_timeout_secs: 7.0,
             grip_n: rng.random_range(1.6..2.4),
         };
@@ -194,7 +196,7 @@ impl BoxFlipDemo {
         let f = plan.heading.rotation().inverse() * robot_force_on_box(env, plan);
         let push_n = -f.dot(&face_normal(theta_deg.to_radians()));
         let err = push_n - self.timing.grip_n;
-        self.lift_m = (self.lift_m + GRIP_GAIN_M_PER_N * err).clamp(-0.015, 0.03);
+        self.lift_m = (self.lift_m + self.hand.grip_gain_m_per_n * err).clamp(-0.015, 0.03);
     }
 
     /// The box's flip angle: its long axis's elevation above the table, deg.
@@ -273,9 +275,6 @@ impl BoxFlipDemo {
         }
     }
 }
-
-/// Palm lift per newton of excess grip force per policy step, m/N.
-const GRIP_GAIN_M_PER_N: f64 = 0.001;
 
 /// The total contact force on the box from everything but the table, N, world.
 fn robot_force_on_box(env: &RobotSim, plan: &FlipPlan) -> Vector3<f64> {

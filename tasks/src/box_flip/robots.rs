@@ -40,6 +40,19 @@ pub struct FlipHand {
     /// Where the palm retreats to after the release: (back, sideways, up) from the pivot,
     /// m, heading frame.
     pub retreat_m: [f64; 3],
+    /// How far the commanded flip angle may lead the measured one, deg. The lead is how
+    /// far the finger targets are dragged past where the pads stick on the face: it sets
+    /// the tangential pull, and past the friction cone it only makes the pads slip off the
+    /// near end.
+    pub lead_deg: Range,
+    /// Flip angle at which the fingers let go, deg (past the 65.6 deg balance angle, from
+    /// where the box falls onto its end by itself).
+    pub release_deg: Range,
+    /// Gain of the grip admittance: palm lift per newton of excess pad force per policy
+    /// step, m/N. With K_eff the palm-to-pad stiffness (arm impedance in series with the
+    /// finger joints' PD), the force error shrinks by (1 - gain × K_eff) per step, so the
+    /// gain must stay below 1 / K_eff or the grip overshoots and lets go.
+    pub grip_gain_m_per_n: f64,
 }
 
 /// One robot the box flip runs on.
@@ -94,6 +107,17 @@ pub static UR5E_DG5F: FlipRobot = FlipRobot {
         curl_end_deg: [65.0, 75.0],
         pitch_end_rad: [0.05, 0.15],
         retreat_m: [-0.16, 0.0, 0.30],
+        // Under the 2,000 N/m impedance arm the pads (index, middle, ring) give
+        // K_eff ~ 1.4 N/mm (a 4.7 mm lift took 6.5 N off the grip): the former 1 mm/N made
+        // the loop gain ~1.4, so the first correction after the 8-17 N landing lifted the
+        // pads off the face, and with a 40-50 deg lead (finger targets ~23 mm past the near
+        // end) an unloaded curl slid them off it (seeds 5, 16, 35, 38 of 0..40). 0.5 mm/N
+        // (loop gain ~0.7) and a 20-25 deg lead keep the pads on the face.
+        lead_deg: [20.0, 25.0],
+        // Seed 41 reached 69.5 deg (past balance) but not its drawn 68-72 deg release, and
+        // the curl, still leading, pushed it back: let go just past balance instead.
+        release_deg: [66.5, 68.5],
+        grip_gain_m_per_n: 0.0005,
     },
 };
 
@@ -119,5 +143,10 @@ pub static PANDA_ALLEGRO: FlipRobot = FlipRobot {
         curl_end_deg: [65.0, 75.0],
         pitch_end_rad: [0.05, 0.15],
         retreat_m: [-0.16, 0.0, 0.30],
+        // The Allegro keeps the settings tuned with its own (softer) finger PD: the UR5e's
+        // 0.5 mm/N and 20-25 deg lead lose 3 more of seeds 0..80 here (76/80 against 79/80).
+        lead_deg: [40.0, 50.0],
+        release_deg: [68.0, 72.0],
+        grip_gain_m_per_n: 0.001,
     },
 };
