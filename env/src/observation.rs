@@ -107,7 +107,7 @@ pub enum TactileSensor {
     /// The DG-5F taxel array.
     Array(Box<TaxelArray>),
     /// The Allegro's Digit360s.
-    Digit360(Digit360Array),
+    Digit360(Box<Digit360Array>),
 }
 
 impl TactileSensor {
@@ -120,7 +120,10 @@ impl TactileSensor {
         Ok(match env.robot().spec().tactile_kind {
             TactileKind::TaxelArray => Self::Array(Box::new(TaxelArray::dg5f(sim)?)),
             TactileKind::Digit360 => {
-                Self::Digit360(Digit360Array::allegro(sim, Digit360Config::default())?)
+                Self::Digit360(Box::new(Digit360Array::allegro(
+                    sim,
+                    Digit360Config::default(),
+                )?))
             }
         })
     }

@@ -79,7 +79,8 @@ fn the_old_palm_grid_is_refused_because_the_metacarpal_blocks_hide_it() {
         distal_dir_body: [0.0, 0.0, 1.0],
         patch: Patch::BoxFace { rows: 12, cols: 14 },
     };
-    let err = TaxelArray::new(env.sim(), &[old_palm], TactileConfig::default()).unwrap_err();
+    let err = TaxelArray::new(env.sim(), &[old_palm], TactileConfig::default())
+        .expect_err("the old palm grid is refused");
     match &err {
         LayoutError::ShieldedTaxel {
             region,

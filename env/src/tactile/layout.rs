@@ -372,7 +372,9 @@ fn set_cover_radii(taxels: &mut [Taxel]) {
     nn.sort_by(f64::total_cmp);
     let cap = 1.5 * nn.get(nn.len() / 2).copied().unwrap_or(0.0);
     for (i, t) in taxels.iter_mut().enumerate() {
-        let Some(first) = nearest(i, &|_| true) else { continue };
+        let Some(first) = nearest(i, &|_| true) else {
+            continue;
+        };
         let d1 = first.norm().min(cap);
         let d2 = nearest(i, &|v| v.normalize().dot(&first.normalize()).abs() < 0.5)
             .map_or(d1, |v| v.norm())
@@ -537,7 +539,7 @@ fn capsule_patch(
 /// `width / cols` are closest to equal.
 fn even_grid(count: usize, length: f64, width: f64) -> Option<(usize, usize)> {
     (1..=count)
-        .filter(|r| count % r == 0)
+        .filter(|&r| count.is_multiple_of(r))
         .map(|r| (r, count / r))
         .min_by(|a, b| {
             let ratio = |(r, c): (usize, usize)| {

@@ -184,8 +184,8 @@ mod tests {
             <body pos="0 0 0.028"><freejoint/><geom name="ball" type="sphere" size="0.01"/></body>
             <body pos="0.03 0 0.0285"><freejoint/><geom name="cube" type="mesh" mesh="cube"/></body>
           </worldbody></mujoco>"#;
-        let sim = Sim::from_xml_str(xml).unwrap();
-        let floor = sim.geom_id("floor_box").unwrap().index();
+        let sim = Sim::from_xml_str(xml).expect("scene");
+        let floor = sim.geom_id("floor_box").expect("geom").index();
         let mut checked = 0;
         for (i, c) in sim.data().contact().iter().enumerate() {
             let other = if c.geom1 as usize == floor {
@@ -197,8 +197,8 @@ mod tests {
             let n = Vector3::z();
             let p = Vector3::new(c.pos[0], c.pos[1], 0.02);
             let gap = normal_gap(&sim, Surface::Geom(other), &p, &n, 0.01, 0.01)
-                .unwrap()
-                .unwrap();
+                    .expect("supported")
+                .expect("in reach");
             assert!(
                 (gap - c.dist).abs() < 1e-6,
                 "contact {i}: ray gap {gap} vs MuJoCo's distance {}",
@@ -214,10 +214,10 @@ mod tests {
 
     #[test]
     fn rays_hit_primitives_and_meshes_where_the_surface_is() {
-        let sim = Sim::from_xml_str(XML).unwrap();
+        let sim = Sim::from_xml_str(XML).expect("scene");
         let down = Vector3::new(0.0, 0.0, -1.0);
         let at = |g: &str, o: [f64; 3]| {
-            let id = sim.geom_id(g).unwrap().index();
+            let id = sim.geom_id(g).expect("geom").index();
             ray(&sim, Surface::Geom(id), &Vector3::from(o), &down)
         };
         assert!(matches!(at("s", [0.0, 0.0, 0.05]), Hit::At(t) if (t - 0.04).abs() < 1e-12));
@@ -227,7 +227,7 @@ mod tests {
         assert_eq!(at("b", [1.5, 0.0, 0.1]), Hit::Miss);
         // The tetrahedron's slanted face x + y + z = 0.02 (mesh frame at its centroid
         // offset is compiled away, so compare with the box-independent plane).
-        let m = sim.geom_id("m").unwrap().index();
+        let m = sim.geom_id("m").expect("geom").index();
         let hit = ray(
             &sim,
             Surface::Geom(m),
@@ -246,8 +246,8 @@ mod tests {
             0.01,
             0.01,
         )
-        .unwrap()
-        .unwrap();
+        .expect("supported")
+        .expect("in reach");
         assert!((gap + 0.004).abs() < 1e-9, "gap {gap}");
     }
 }

@@ -394,9 +394,12 @@ pub fn conservation_error(sim: &Sim, array: &TaxelArray) -> f64 {
     worst
 }
 
+/// A press point off the skin: geom, point and outward normal (world), normal (geom frame).
+type OffSkinPoint = (usize, Vector3<f64>, Vector3<f64>, Vector3<f64>);
+
 /// Points on the back and sides of every hand geom, off its skin: `(geom, point, outward
 /// normal, normal in the geom frame)`, world frame at home.
-fn off_skin_points(rig: &Rig) -> Vec<(usize, Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+fn off_skin_points(rig: &Rig) -> Vec<OffSkinPoint> {
     let sim = rig.env.sim();
     let model = sim.model();
     let data = sim.data();

@@ -55,11 +55,11 @@ mod tests {
     fn the_approach_balances_the_force_and_ignores_a_common_shift() {
         let k = 6.6e7;
         let pixels: Vec<(f64, f64)> = (0..50).map(|i| (f64::from(i) * 1e-5, 1e-6)).collect();
-        let s = approach(&pixels, 0.5, k).unwrap();
+        let s = approach(&pixels, 0.5, k).expect("pixels");
         let force: f64 = pixels.iter().map(|(g, a)| k * (s - g).max(0.0) * a).sum();
         assert!((force - 0.5).abs() < 1e-9, "force {force}");
         let shifted: Vec<(f64, f64)> = pixels.iter().map(|&(g, a)| (g - 7e-4, a)).collect();
-        let s2 = approach(&shifted, 0.5, k).unwrap();
+        let s2 = approach(&shifted, 0.5, k).expect("pixels");
         assert!((s - s2 - 7e-4).abs() < 1e-12);
         assert_eq!(approach(&[], 1.0, k), None);
     }
