@@ -597,8 +597,10 @@ fn predictions_are_paired_with_the_observation_after_k_targets() {
             assert_eq!(tac.mean, 0.0, "row k is o_(t+k)");
             assert!(g.state_hand_mae_rad.expect("hand").mean < 1e-6);
         } else {
+            // Box-flip touches the box with a few fingertip taxels only (most of the
+            // 748 read zero), so a step's change is small in the mean over all of them.
             assert!(
-                pos.mean > 1e-4 && tac.mean > 1e-3,
+                pos.mean > 1e-4 && tac.mean > 1e-6,
                 "one step late: {pos:?} {tac:?}"
             );
         }

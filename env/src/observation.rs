@@ -119,12 +119,10 @@ impl TactileSensor {
         let sim = env.sim();
         Ok(match env.robot().spec().tactile_kind {
             TactileKind::TaxelArray => Self::Array(Box::new(TaxelArray::dg5f(sim)?)),
-            TactileKind::Digit360 => {
-                Self::Digit360(Box::new(Digit360Array::allegro(
-                    sim,
-                    Digit360Config::default(),
-                )?))
-            }
+            TactileKind::Digit360 => Self::Digit360(Box::new(Digit360Array::allegro(
+                sim,
+                Digit360Config::default(),
+            )?)),
         })
     }
 }

@@ -28,6 +28,7 @@ pub mod dg5f;
 pub mod digit360;
 mod exposure;
 pub mod layout;
+mod patches;
 pub mod query;
 mod sdf;
 pub mod spread;

@@ -197,7 +197,7 @@ mod tests {
             let n = Vector3::z();
             let p = Vector3::new(c.pos[0], c.pos[1], 0.02);
             let gap = normal_gap(&sim, Surface::Geom(other), &p, &n, 0.01, 0.01)
-                    .expect("supported")
+                .expect("supported")
                 .expect("in reach");
             assert!(
                 (gap - c.dist).abs() < 1e-6,

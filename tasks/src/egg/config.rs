@@ -11,10 +11,12 @@ use crate::task::TaskError;
 #[serde(default, deny_unknown_fields)]
 pub struct EggConfig {
     /// Quasi-static breaking force of a real hen's eggshell, N: the plate force at which
-    /// an egg compressed between two flat plates cracks. Default 35 N, the middle of the
-    /// 30–40 N typical of hen's eggs in the poultry-science literature (static compression
-    /// tests; reviewed by De Ketelaere et al. 2004, "Non-destructive measurements of the
-    /// egg quality", World's Poultry Science Journal 60(3)). The egg cracks when its
+    /// an egg compressed between two flat plates cracks. Default 35 N, inside the roughly
+    /// 27–45 N (6–10 lbf) that summaries of hen-egg compression tests give for a healthy
+    /// egg; compression-to-failure measurements include Hunt & Voisey, "Physical
+    /// properties of egg shells", Poultry Science (1966), and Nedomová et al., "Influence
+    /// of hen egg shape on eggshell compressive strength", Int. Agrophysics 23(3):249–256
+    /// (2009); the range was not re-derived from them here. The egg cracks when its
     /// squeeze (see [`crate::egg::shell::EggShell::squeeze_n`]) exceeds this times
     /// [`EggConfig::strength_scale`].
     pub shell_break_force_n: f64,

@@ -12,6 +12,7 @@
 //! acts on real slip) added to the robot's scene with `MjSpec`.
 
 pub mod digit;
+pub mod objects;
 pub mod taxels;
 
 use mujoco_rs::prelude::{MjSpec, MjtGeomBase, MjtJoint};

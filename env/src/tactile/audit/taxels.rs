@@ -5,10 +5,8 @@ use mujoco_rs::mujoco_c::mj_contactForce;
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
-use super::{
-    AuditError, FlexNodes, Slider, add_flex_grid, add_mesh_cube_slider, add_sphere_slider, parked,
-    probe_scene,
-};
+use super::objects::{self, CUBE_HALF_M, CUBE_MASS_KG, ObjectPress};
+use super::{AuditError, Slider, add_mesh_cube_slider, add_sphere_slider, parked, probe_scene};
 use crate::ids::GeomId;
 use crate::robot::{RobotSpec, TactileKind};
 use crate::robot_sim::RobotSim;
@@ -27,13 +25,13 @@ const START_GAP_M: f64 = 0.002;
 /// Steps of one press (0.12 s at the 2 ms step).
 const PRESS_STEPS: usize = 60;
 /// Lateral hold of the probe on its line: stiffness N/m, damping N·s/m; approach damping.
-const LATERAL_KP: f64 = 200.0;
-const LATERAL_KD: f64 = 2.8;
+pub(super) const LATERAL_KP: f64 = 200.0;
+pub(super) const LATERAL_KD: f64 = 2.8;
 const APPROACH_KD: f64 = 1.0;
 /// How many cover radii from the skin an off-skin press point lies, at least.
 const OFF_SKIN_MARGIN: f64 = 2.0;
 /// A taxel is lit when its normal reading exceeds this, N.
-const LIT_N: f64 = 1e-9;
+pub(super) const LIT_N: f64 = 1e-9;
 
 /// One probe that pressed off the skin and still lit a taxel.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -44,23 +42,6 @@ pub struct Leak {
     pub side_geom_frame: [f64; 3],
     /// Largest force sensed during the press, N.
     pub sensed_n: f64,
-}
-
-/// A mesh or flex object pressed on the skin.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ObjectPress {
-    /// `mesh` (a cube mesh) or `flex` (a trilinear flex grid).
-    pub object: &'static str,
-    /// The region pressed.
-    pub region: &'static str,
-    /// Taxels lit at the end of the press.
-    pub lit_taxels: usize,
-    /// Force sensed at the end, N.
-    pub sensed_n: f64,
-    /// Sensed contacts spread without the object's geometry.
-    pub unmodelled_contacts: usize,
-    /// Worst conservation error over the press.
-    pub conservation_rel: f64,
 }
 
 /// What the taxel audit measured.
@@ -97,15 +78,6 @@ pub struct TaxelAudit {
     /// A cube mesh and a flex grid pressed on the palm and a finger.
     pub object_presses: Vec<ObjectPress>,
 }
-
-/// Half-size and mass of the mesh cube, m and kg.
-const CUBE_HALF_M: f64 = 0.006;
-const CUBE_MASS_KG: f64 = 0.01;
-/// Regions the mesh and the flex are pressed on (at the taxel nearest their centroid).
-const OBJECT_REGIONS: [&str; 2] = ["palm", "index_proximal"];
-/// Force of the object presses, N, and their length in steps.
-const OBJECT_FORCE_N: f64 = 2.0;
-const OBJECT_STEPS: usize = 150;
 
 struct Rig {
     env: RobotSim,
@@ -206,86 +178,8 @@ pub fn audit(robot: &'static RobotSpec) -> Result<TaxelAudit, AuditError> {
         total += press.final_total_n;
     }
     report.off_skin_unsensed_fraction = unsensed / total.max(f64::MIN_POSITIVE);
-    for region in OBJECT_REGIONS {
-        let (p, n) = region_centre(&rig.array, rig.env.sim(), region);
-        let cube = Slider::find(rig.env.sim(), "audit_cube")?;
-        rig.env.reset_home();
-        let start = p + n * (CUBE_HALF_M * 3f64.sqrt() + 0.001);
-        cube.place(rig.env.sim_mut(), &start);
-        rig.env.sim_mut().forward();
-        let press = object_press(&mut rig.env, &mut rig.array, "mesh", region, |sim| {
-            let (pos, v) = cube.state(sim);
-            let off = start - pos;
-            let lateral = off - n * off.dot(&n);
-            cube.push(
-                sim,
-                &(-n * OBJECT_FORCE_N + lateral * LATERAL_KP - v * LATERAL_KD),
-            );
-        })?;
-        cube.park(rig.env.sim_mut());
-        report.object_presses.push(press);
-        let mut soft = probe_scene(robot, |spec| {
-            add_flex_grid(spec, "audit_flex", &(p + n * 0.0095));
-        })?;
-        let mut array = TaxelArray::dg5f(soft.sim())?;
-        let nodes = FlexNodes::of_first_flex(soft.sim());
-        report.object_presses.push(object_press(
-            &mut soft,
-            &mut array,
-            "flex",
-            region,
-            |sim| {
-                nodes.push(sim, &(-n * OBJECT_FORCE_N));
-            },
-        )?);
-    }
+    report.object_presses = objects::presses(robot, &mut rig.env, &mut rig.array)?;
     Ok(report)
-}
-
-/// A region's taxel nearest its centroid: position and normal, world, at home.
-fn region_centre(array: &TaxelArray, sim: &Sim, region: &str) -> (Vector3<f64>, Vector3<f64>) {
-    let frames = array.layout().world_frames(sim);
-    let Some(r) = array.layout().regions.iter().find(|r| r.name == region) else {
-        return (Vector3::zeros(), Vector3::z());
-    };
-    let centroid =
-        r.taxels.clone().map(|k| frames[k][0]).sum::<Vector3<f64>>() / r.taxels.len() as f64;
-    let k = r
-        .taxels
-        .clone()
-        .min_by(|&a, &b| {
-            (frames[a][0] - centroid)
-                .norm()
-                .total_cmp(&(frames[b][0] - centroid).norm())
-        })
-        .unwrap_or(r.taxels.start);
-    (frames[k][0], frames[k][1])
-}
-
-/// Steps `env` with `drive` applying the load, then reads the array.
-fn object_press(
-    env: &mut RobotSim,
-    array: &mut TaxelArray,
-    object: &'static str,
-    region: &'static str,
-    mut drive: impl FnMut(&mut Sim),
-) -> Result<ObjectPress, AuditError> {
-    let mut worst: f64 = 0.0;
-    for _ in 0..OBJECT_STEPS {
-        drive(env.sim_mut());
-        env.step()?;
-        array.compute(env.sim());
-        worst = worst.max(conservation_error(env.sim(), array));
-    }
-    let d = array.diagnostics();
-    Ok(ObjectPress {
-        object,
-        region,
-        lit_taxels: array.forces().iter().filter(|f| f[0] > LIT_N).count(),
-        sensed_n: d.sensed_force_n,
-        unmodelled_contacts: d.unmodelled_contacts,
-        conservation_rel: worst,
-    })
 }
 
 struct Press {
