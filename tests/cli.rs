@@ -183,6 +183,52 @@ fn sensors_json_reports_748_taxels_and_four_digit360s() {
     );
 }
 
+/// The acceptance figures of the sensing audit, read from the binary's JSON.
+#[test]
+fn sensors_audit_json_meets_the_sensing_contract_on_both_robots() {
+    let (output, stdout, stderr) = run(&mut cgp(&[
+        "sensors",
+        "--robot",
+        "ur5e_dg5f",
+        "--audit",
+        "--json",
+    ]));
+    assert!(output.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).expect("JSON");
+    assert_eq!(v["taxels"].as_u64(), Some(748));
+    assert_eq!(
+        v["never_lit"].as_array().map(Vec::len),
+        Some(0),
+        "{}",
+        v["never_lit"]
+    );
+    assert!(v["min_normal_n"].as_f64().expect("min normal") >= 0.0);
+    assert!(v["worst_conservation_rel"].as_f64().expect("conservation") <= 1e-9);
+    assert!(v["off_skin_presses"].as_u64().expect("presses") > 100);
+    let (output, stdout, stderr) = run(&mut cgp(&[
+        "sensors",
+        "--robot",
+        "panda_allegro",
+        "--audit",
+        "--json",
+    ]));
+    assert!(output.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).expect("JSON");
+    assert!(
+        v["worst_mass_depth_rel"].as_f64().expect("mass") <= 0.1,
+        "{}",
+        v["worst_mass_depth_rel"]
+    );
+    assert_eq!(v["mesh_imaged"], true);
+    assert_eq!(v["flex_imaged"], true);
+    // An audit of a sensor the robot lacks is refused by name, not a panic.
+    let (output, _, stderr) = run(&mut cgp(&["sensors", "--robot", "nobot", "--audit"]));
+    assert!(
+        !output.status.success() && stderr.contains("nobot"),
+        "{stderr}"
+    );
+}
+
 #[test]
 fn record_press_writes_an_rrd_for_each_robot() {
     let dir = scratch("rrd");
