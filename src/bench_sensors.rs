@@ -2,6 +2,8 @@
 //!
 //! - tactile array: `TaxelArray::compute` per control step as a ratio to the control step
 //!   (`mj_step` + controller) it follows, with the DG-5F pressed onto the table;
+//! - the same in the scenes that touch meshes and flex: along the first egg and dish-wipe
+//!   demonstration, the synthesis at every policy step against the control step;
 //! - Digit360: frame time per sensor, with the Allegro's domes pressed onto the table and
 //!   without contact;
 //! - cameras: one RGB frame at the CPU default (90 × 160) and at the paper's sizes;
@@ -44,10 +46,11 @@ pub fn run(args: &SensorBenchArgs) -> anyhow::Result<ExitCode> {
         "--steps and --repeats must be positive"
     );
     let tactile = tactile_array(args)?;
+    let in_tasks = tactile_in_tasks()?;
     let digit = digit360(args)?;
     let cameras = cameras(args)?;
     let rays = ray_queries(args)?;
-    let report = json!({"tactile_array": tactile, "digit360": digit, "cameras": cameras, "ray_queries": rays});
+    let report = json!({"tactile_array": tactile, "tactile_array_in_tasks": in_tasks, "digit360": digit, "cameras": cameras, "ray_queries": rays});
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -65,6 +68,18 @@ pub fn run(args: &SensorBenchArgs) -> anyhow::Result<ExitCode> {
             digit["sensors_in_contact"],
             digit["free_ms_per_sensor"].as_f64().unwrap_or(0.0)
         );
+        for t in in_tasks.as_array().into_iter().flatten() {
+            println!(
+                "tactile array in {} (demonstrator, {} policy steps in contact, up to {} sensed contacts): compute median {:.1} us, max {:.1} us, control step {:.2} us, worst ratio {:.3}",
+                t["task"].as_str().unwrap_or(""),
+                t["steps_in_contact"],
+                t["max_sensed_contacts"],
+                t["median_compute_us"].as_f64().unwrap_or(0.0),
+                t["max_compute_us"].as_f64().unwrap_or(0.0),
+                t["step_us"].as_f64().unwrap_or(0.0),
+                t["worst_ratio"].as_f64().unwrap_or(0.0)
+            );
+        }
         for r in rays.as_array().into_iter().flatten() {
             println!(
                 "ray query against a {} ({}): {:.0} ns per ray",
@@ -268,6 +283,54 @@ fn ray_queries(args: &SensorBenchArgs) -> anyhow::Result<serde_json::Value> {
         rows.push(
             json!({"surface": surface, "what": what, "ns_per_ray": median(&mut samples) * 1e9}),
         );
+    }
+    Ok(json!(rows))
+}
+
+/// Taxel synthesis along the first demonstration of the egg (mesh shell fragments) and
+/// dish-wipe (flex sponge) tasks: timed after every policy step that has a sensed
+/// contact, against the control step (one physics step with the controller) of that scene.
+fn tactile_in_tasks() -> anyhow::Result<serde_json::Value> {
+    use cgp_tasks::{Status, TaskEnv, TaskEnvOptions, episode_seed};
+    /// Timed repeats of each synthesis (the median is kept).
+    const REPEATS: usize = 5;
+    let mut rows = Vec::new();
+    for task in ["egg", "dish-wipe"] {
+        let mut env = TaskEnv::new(task, &TaskEnvOptions::default())?;
+        let seed = episode_seed(0, 0);
+        env.reset(seed)?;
+        let mut demo = env.demonstrator(seed);
+        let mut array = TaxelArray::dg5f(env.env().sim())?;
+        let per_policy = env.env().controller().steps_per_policy();
+        let (mut computes, mut steps, mut max_contacts) = (Vec::new(), Vec::new(), 0);
+        while *env.status() == Status::Running {
+            let target = demo.act(env.env(), env.policy_steps());
+            let t0 = Instant::now();
+            env.step(target)?;
+            steps.push(t0.elapsed().as_secs_f64() / per_policy as f64);
+            array.compute(env.env().sim());
+            if array.diagnostics().sensed_contacts == 0 {
+                continue;
+            }
+            max_contacts = max_contacts.max(array.diagnostics().sensed_contacts);
+            let mut samples: Vec<f64> = (0..REPEATS)
+                .map(|_| {
+                    let t = Instant::now();
+                    array.compute(env.env().sim());
+                    t.elapsed().as_secs_f64()
+                })
+                .collect();
+            computes.push(median(&mut samples));
+        }
+        anyhow::ensure!(
+            !computes.is_empty(),
+            "the {task} demonstration never touched the skin"
+        );
+        let step = median(&mut steps);
+        let max = computes.iter().copied().fold(0.0, f64::max);
+        rows.push(json!({"task": task, "steps_in_contact": computes.len(), "max_sensed_contacts": max_contacts,
+            "median_compute_us": median(&mut computes) * 1e6, "max_compute_us": max * 1e6,
+            "step_us": step * 1e6, "worst_ratio": max / step}));
     }
     Ok(json!(rows))
 }

@@ -117,9 +117,9 @@ pub struct TaxelArray {
     readings: Vec<ContactReading>,
     /// Per region: world taxels of this step (filled on first use).
     world_taxels: Vec<Vec<WorldTaxel>>,
-    /// Gap cache of the (region, other surface) pair of the contacts being spread.
-    gap_pair: Option<(usize, Surface)>,
-    gaps: Vec<f64>,
+    /// Gap of each taxel to each (region, other surface) pair met this step (`NaN`: not
+    /// yet cast), so contacts of one pair share their ray casts.
+    gap_pairs: Vec<((usize, Surface), Vec<f64>)>,
     config: TactileConfig,
     /// Force on the hand at each taxel, world frame.
     world: Vec<Vector3<f64>>,
@@ -170,8 +170,7 @@ impl TaxelArray {
             diagnostics: TactileDiagnostics::default(),
             readings: Vec::new(),
             world_taxels: vec![Vec::new(); n_regions],
-            gap_pair: None,
-            gaps: Vec::new(),
+            gap_pairs: Vec::new(),
             config,
             world: vec![Vector3::zeros(); n],
             output: vec![[0.0; 3]; n],
@@ -255,7 +254,7 @@ impl TaxelArray {
         self.world_taxels.iter_mut().for_each(Vec::clear);
         self.diagnostics = TactileDiagnostics::default();
         self.readings.clear();
-        self.gap_pair = None;
+        self.gap_pairs.clear();
         let data = sim.data();
         for (i, contact) in data.contact().iter().enumerate() {
             let sides = Surface::of_contact(contact.geom, contact.flex);
@@ -314,17 +313,20 @@ impl TaxelArray {
                 })
                 .collect();
         }
-        if self.gap_pair != Some((region, at.other)) {
-            self.gap_pair = Some((region, at.other));
-            self.gaps.clear();
-            self.gaps.resize(r.taxels.len(), f64::NAN);
-        }
+        let key = (region, at.other);
+        let pair = match self.gap_pairs.iter().position(|(k, _)| *k == key) {
+            Some(p) => p,
+            None => {
+                self.gap_pairs.push((key, vec![f64::NAN; r.taxels.len()]));
+                self.gap_pairs.len() - 1
+            }
+        };
         let outcome = spread::weights(
             sim,
             &self.world_taxels[region],
             at,
             self.config.skin_m,
-            &mut self.gaps,
+            &mut self.gap_pairs[pair].1,
             &mut self.weights,
         );
         let sensed = outcome != Spread::Unsensed;

@@ -159,6 +159,69 @@ pub fn supported(sim: &Sim, surface: Surface) -> bool {
     }
 }
 
+/// A box around a surface in world coordinates, inflated by `margin_m`: a point outside
+/// it lies farther than `margin_m` from the surface, so no ray needs to be cast for it.
+/// Geoms use their bounding sphere (`geom_rbound`; planes are unbounded), a flex the box
+/// around its vertices grown by its radius.
+#[derive(Debug, Clone, Copy)]
+pub struct Bound {
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
+}
+
+impl Bound {
+    /// The bound of `surface` at the current state.
+    pub fn of(sim: &Sim, surface: Surface, margin_m: f64) -> Self {
+        let model = sim.model();
+        let data = sim.data();
+        let unbounded = Self {
+            lo: Vector3::repeat(f64::NEG_INFINITY),
+            hi: Vector3::repeat(f64::INFINITY),
+        };
+        match surface {
+            Surface::Geom(g) => {
+                let r = model.geom_rbound()[g];
+                if model.geom_type()[g] == G::mjGEOM_PLANE || r <= 0.0 {
+                    return unbounded;
+                }
+                let c = Vector3::from(data.geom_xpos()[g]);
+                let e = Vector3::repeat(r + margin_m);
+                Self {
+                    lo: c - e,
+                    hi: c + e,
+                }
+            }
+            Surface::Flex(f) => {
+                let (adr, n) = (
+                    model.flex_vertadr()[f] as usize,
+                    model.flex_vertnum()[f] as usize,
+                );
+                let verts = &data.flexvert_xpos()[adr..adr + n];
+                let mut lo = Vector3::repeat(f64::INFINITY);
+                let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+                for v in verts {
+                    let v = Vector3::from(*v);
+                    lo = lo.inf(&v);
+                    hi = hi.sup(&v);
+                }
+                let e = Vector3::repeat(model.flex_radius()[f] + margin_m);
+                if n == 0 {
+                    return unbounded;
+                }
+                Self {
+                    lo: lo - e,
+                    hi: hi + e,
+                }
+            }
+        }
+    }
+
+    /// Whether `p` lies inside the bound.
+    pub fn contains(&self, p: &Vector3<f64>) -> bool {
+        (0..3).all(|k| p[k] >= self.lo[k] && p[k] <= self.hi[k])
+    }
+}
+
 /// A geom type without a MuJoCo ray query.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Unsupported;

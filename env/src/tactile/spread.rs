@@ -15,7 +15,7 @@
 //! `gap_k` is the distance along the taxel's normal from the taxel to the other shape's
 //! surface (negative where the shapes overlap), from MuJoCo's own ray queries
 //! ([`super::query`]) for every geom type and for flex; `s` is the skin thickness and
-//! `R` = [`SPREAD_RADIUS_M`].
+//! `R` = [`SPREAD_RADIUS_M`] ([`FLEX_SPREAD_RADIUS_M`] against a flex).
 //!
 //! **Why these rules hold the guarantees.**
 //! - *Coverage*: a contact off the skin (the back or the side of a finger, the back of
@@ -29,12 +29,17 @@
 
 use nalgebra::Vector3;
 
-use super::query::{Surface, normal_gap, supported};
+use super::query::{Bound, Surface, normal_gap, supported};
 use crate::sim::Sim;
 
 /// How far from the contact point its force may spread over pressed taxels, m (a
 /// fingertip-sized footprint; MuJoCo reports a flat face as a few corner contacts).
 pub const SPREAD_RADIUS_M: f64 = 0.025;
+/// The same against a flex, m. MuJoCo reports a flex contact per touching element, so
+/// the contacts themselves sample the footprint; half the dish-wipe sponge's 2 cm
+/// element spacing covers it (and limits the ray casts against the flex, which cost
+/// 2.4 µs each against a primitive's 50 ns).
+pub const FLEX_SPREAD_RADIUS_M: f64 = 0.012;
 /// How far outside a taxel the gap ray starts, beyond the skin, m.
 const RAY_REACH_EXTRA_M: f64 = 0.001;
 /// Deepest overlap the gap ray looks for, m.
@@ -103,9 +108,17 @@ pub(crate) fn weights(
     } else {
         Spread::SensedWithoutGeometry
     };
+    let bound = Bound::of(sim, contact.other, skin_m);
+    let radius = match contact.other {
+        Surface::Geom(_) => SPREAD_RADIUS_M,
+        Surface::Flex(_) => FLEX_SPREAD_RADIUS_M,
+    };
     for (k, t) in taxels.iter().enumerate() {
-        if outcome != Spread::Sensed || distance[k] > SPREAD_RADIUS_M || !facing(t) {
+        if outcome != Spread::Sensed || distance[k] > radius || !facing(t) {
             continue;
+        }
+        if gaps[k].is_nan() && !bound.contains(&t.pos) {
+            gaps[k] = f64::INFINITY; // farther than the skin from the surface
         }
         if gaps[k].is_nan() {
             gaps[k] = normal_gap(
