@@ -9,10 +9,9 @@
 //! poses and deformed vertices the collider uses, so a taxel's or a gel pixel's contact
 //! surface is exactly the one that produced the contact force, with no copy of the
 //! geometry to keep in sync, and the deforming flex needs no rebuilt BVH each step, as a
-//! parry3d trimesh copy of it would. Measured with `cgp bench sensors` (2-core CPU, while
-//! a collection shared it): a ray costs 53 ns against a finger capsule, 30 ns against the
-//! palm box, 0.73 µs against an egg shell fragment (mesh) and 2.9 µs against the
-//! dish-wipe sponge (flex). Agreement with the collider is tested: the gap a ray finds
+//! parry3d trimesh copy of it would. Measured with `cgp bench sensors` (2-core CPU): a ray
+//! costs 52 ns against a finger capsule, 32 ns against the palm box, 0.68 µs against an
+//! egg shell fragment (mesh) and 2.4 µs against the dish-wipe sponge (flex). Agreement with the collider is tested: the gap a ray finds
 //! between two overlapping primitives is MuJoCo's own contact distance (query tests).
 //!
 //! A ray that starts inside a convex shape reports where it leaves it, which is what the
