@@ -117,7 +117,7 @@ pub fn audit(robot: &'static RobotSpec) -> Result<DigitAudit, AuditError> {
                 let start = apex + axis * (SPHERE_RADIUS_M + 0.001);
                 let object = format!("sphere_{}g", (mass * 1e3).round());
                 presses.push(press_slider(
-                    &mut rigid, &mut array, s, slider, start, axis, force, mass, object,
+                    &mut rigid, &mut array, s, slider, start, axis, force, mass, object, None,
                 )?);
             }
             let slider = Slider::find(rigid.sim(), "audit_mesh")?;
@@ -132,6 +132,7 @@ pub fn audit(robot: &'static RobotSpec) -> Result<DigitAudit, AuditError> {
                 force,
                 0.02,
                 "mesh".into(),
+                None,
             )?);
         }
         let centre = apex + axis * (0.012 + 0.001);
@@ -190,7 +191,7 @@ fn shear_check(robot: &'static RobotSpec) -> Result<(usize, usize), AuditError> 
     let start = apex + axis * (SPHERE_RADIUS_M + 0.001);
     let n = array.background().len();
     let mut frame = |t: Option<Shear>| -> Result<Vec<u8>, AuditError> {
-        press_slider_sheared(
+        press_slider(
             &mut env,
             &mut array,
             0,
@@ -229,23 +230,6 @@ fn dome(env: &RobotSim, sensor: &str) -> Result<(Vector3<f64>, Vector3<f64>), Au
     ))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn press_slider(
-    env: &mut RobotSim,
-    array: &mut Digit360Array,
-    sensor: usize,
-    slider: Slider,
-    start: Vector3<f64>,
-    axis: Vector3<f64>,
-    force_n: f64,
-    mass_kg: f64,
-    object: String,
-) -> Result<DigitPress, AuditError> {
-    press_slider_sheared(
-        env, array, sensor, slider, start, axis, force_n, mass_kg, object, None,
-    )
-}
-
 /// A tangential load at the end of a press.
 #[derive(Debug, Clone, Copy)]
 enum Shear {
@@ -255,10 +239,11 @@ enum Shear {
     Dragged(Vector3<f64>),
 }
 
-/// As [`press_slider`]; with `tangential` (world, N), the lateral hold is released for
-/// the last [`SHEAR_STEPS`] and this load is applied instead.
+/// Presses the slider's object from `start` along `−axis` with `force_n` (held on its
+/// line by a lateral spring) and reads sensor `sensor`; with `shear`, the last
+/// [`SHEAR_STEPS`] apply that tangential load instead of the lateral hold.
 #[allow(clippy::too_many_arguments)]
-fn press_slider_sheared(
+fn press_slider(
     env: &mut RobotSim,
     array: &mut Digit360Array,
     sensor: usize,

@@ -127,13 +127,8 @@ pub(crate) fn add_sphere_slider(
     mass_kg: f64,
     parked: [f64; 3],
 ) {
-    let body = spec
-        .world_body_mut()
-        .add_body()
-        .with_name(name)
-        .with_pos(parked);
-    add_slides(body, name);
-    body.add_geom()
+    slider_body(spec, name, parked)
+        .add_geom()
         .with_name(&format!("{name}_geom"))
         .with_type(MjtGeomBase::mjGEOM_SPHERE)
         .with_size([radius_m, 0.0, 0.0])
@@ -155,13 +150,8 @@ pub(crate) fn add_mesh_cube_slider(
         .collect();
     let mesh = format!("{name}_cube");
     spec.add_mesh().with_name(&mesh).set_uservert(&vertices);
-    let body = spec
-        .world_body_mut()
-        .add_body()
-        .with_name(name)
-        .with_pos(parked);
-    add_slides(body, name);
-    body.add_geom()
+    slider_body(spec, name, parked)
+        .add_geom()
         .with_name(&format!("{name}_geom"))
         .with_type(MjtGeomBase::mjGEOM_MESH)
         .with_meshname(&mesh)
@@ -224,6 +214,21 @@ impl FlexNodes {
 
 /// Damping of each flex node while pushed, N·s/m.
 const FLEX_NODE_DAMPING: f64 = 0.05;
+
+/// Adds a world body named `name` at `parked` on the three slide joints of a slider.
+fn slider_body<'a>(
+    spec: &'a mut MjSpec,
+    name: &str,
+    parked: [f64; 3],
+) -> &'a mut mujoco_rs::wrappers::mj_editing::MjsBody {
+    let body = spec
+        .world_body_mut()
+        .add_body()
+        .with_name(name)
+        .with_pos(parked);
+    add_slides(body, name);
+    body
+}
 
 /// Adds the three slide joints of a slider to `body`.
 pub(crate) fn add_slides(body: &mut mujoco_rs::wrappers::mj_editing::MjsBody, name: &str) {
