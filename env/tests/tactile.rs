@@ -25,29 +25,11 @@ fn press_scene() -> (
     let spec = robot_spec("ur5e_dg5f").expect("registered");
     let home = common::load(spec.name);
     let array = TaxelArray::dg5f(home.sim()).expect("layout");
-    let region = array
+    let mid = array
         .layout()
-        .regions
-        .iter()
-        .find(|r| r.name == "index_proximal")
-        .expect("region")
-        .clone();
+        .central_taxel(home.sim(), "index_proximal")
+        .expect("region");
     let frames = array.layout().world_frames(home.sim());
-    let centroid = region
-        .taxels
-        .clone()
-        .map(|k| frames[k][0])
-        .sum::<Vector3<f64>>()
-        / region.taxels.len() as f64;
-    let mid = region
-        .taxels
-        .clone()
-        .min_by(|&a, &b| {
-            (frames[a][0] - centroid)
-                .norm()
-                .total_cmp(&(frames[b][0] - centroid).norm())
-        })
-        .expect("taxels");
     let [p, n, t1, _] = frames[mid];
     let start = p + n * (PROBE_RADIUS_M + 0.01);
     let env = common::scene_with_probe(spec, start, PROBE_RADIUS_M);

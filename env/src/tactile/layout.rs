@@ -318,6 +318,20 @@ impl TaxelLayout {
         self.taxels.is_empty()
     }
 
+    /// The taxel of region `region` nearest the region's centroid at the current state
+    /// (`None` for an unknown or empty region).
+    pub fn central_taxel(&self, sim: &Sim, region: &str) -> Option<usize> {
+        let r = self.regions.iter().find(|r| r.name == region)?;
+        let frames = self.world_frames(sim);
+        let centroid = r.taxels.clone().map(|k| frames[k][0]).sum::<Vector3<f64>>()
+            / r.taxels.len().max(1) as f64;
+        r.taxels.clone().min_by(|&a, &b| {
+            (frames[a][0] - centroid)
+                .norm()
+                .total_cmp(&(frames[b][0] - centroid).norm())
+        })
+    }
+
     /// World position, normal, t1 and t2 of every taxel at the current state.
     pub fn world_frames(&self, sim: &Sim) -> Vec<[Vector3<f64>; 4]> {
         let data = sim.data();

@@ -397,17 +397,3 @@ pub fn contact_force_world(sim: &Sim, i: usize) -> Vector3<f64> {
     let frame = data.contact()[i].frame;
     Vector3::from_fn(|r, _| (0..3).map(|k| frame[3 * k + r] * local[k]).sum::<f64>())
 }
-
-/// The total contact force geom `geom` receives, N, world frame.
-pub fn geom_contact_force(sim: &Sim, geom: usize) -> Vector3<f64> {
-    let mut total = Vector3::zeros();
-    for (i, c) in sim.data().contact().iter().enumerate() {
-        if c.geom2 == geom as i32 {
-            total += contact_force_world(sim, i);
-        }
-        if c.geom1 == geom as i32 {
-            total -= contact_force_world(sim, i);
-        }
-    }
-    total
-}

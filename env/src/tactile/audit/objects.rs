@@ -2,7 +2,6 @@
 //! palm and on a finger, to check that meshes and flex spread through the same geometry
 //! queries as primitives (see [`super`]).
 
-use nalgebra::Vector3;
 use serde::Serialize;
 
 use super::taxels::{LATERAL_KD, LATERAL_KP, LIT_N, conservation_error};
@@ -47,7 +46,10 @@ pub(super) fn presses(
 ) -> Result<Vec<ObjectPress>, AuditError> {
     let mut out = Vec::new();
     for region in OBJECT_REGIONS {
-        let (p, n) = region_centre(array, env.sim(), region);
+        let Some(k) = array.layout().central_taxel(env.sim(), region) else {
+            continue;
+        };
+        let [p, n, _, _] = array.layout().world_frames(env.sim())[k];
         let cube = Slider::find(env.sim(), "audit_cube")?;
         env.reset_home();
         let start = p + n * (CUBE_HALF_M * 3f64.sqrt() + 0.001);
@@ -80,26 +82,6 @@ pub(super) fn presses(
         )?);
     }
     Ok(out)
-}
-
-/// A region's taxel nearest its centroid: position and normal, world, at home.
-fn region_centre(array: &TaxelArray, sim: &Sim, region: &str) -> (Vector3<f64>, Vector3<f64>) {
-    let frames = array.layout().world_frames(sim);
-    let Some(r) = array.layout().regions.iter().find(|r| r.name == region) else {
-        return (Vector3::zeros(), Vector3::z());
-    };
-    let centroid =
-        r.taxels.clone().map(|k| frames[k][0]).sum::<Vector3<f64>>() / r.taxels.len() as f64;
-    let k = r
-        .taxels
-        .clone()
-        .min_by(|&a, &b| {
-            (frames[a][0] - centroid)
-                .norm()
-                .total_cmp(&(frames[b][0] - centroid).norm())
-        })
-        .unwrap_or(r.taxels.start);
-    (frames[k][0], frames[k][1])
 }
 
 /// Steps `env` with `drive` applying the load, then reads the array.
