@@ -7,6 +7,7 @@ pub mod activation;
 pub mod backend;
 pub mod checkpoint;
 pub mod conv;
+pub mod conv2d;
 pub mod diffusion;
 pub mod digit_attention;
 pub mod mapping;

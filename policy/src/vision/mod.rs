@@ -75,7 +75,10 @@ impl CameraEncoder {
     /// # Shapes
     /// - `images`: `[n, 3, h, w]` (normalised, see [`crop`]) → `[n, 2K]`.
     pub fn keypoints(&self, images: Tensor<4>) -> Tensor<2> {
-        self.keypoints.forward(self.trunk.forward(images))
+        let features = self
+            .trunk
+            .forward_channels_last(crate::conv2d::to_channels_last(images));
+        self.keypoints.forward_channels_last(features)
     }
 
     /// # Shapes

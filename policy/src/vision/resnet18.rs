@@ -10,10 +10,11 @@
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
-use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::nn::{GroupNorm, GroupNormConfig, Initializer, PaddingConfig2d};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+
+use crate::conv2d::{conv2d, group_norm, max_pool2d, to_channels_first, to_channels_last};
 
 /// Channels per GroupNorm group (diffusion_policy: `num_groups = num_features // 16`).
 pub const CHANNELS_PER_GROUP: usize = 16;
@@ -46,6 +47,11 @@ fn conv(cin: usize, cout: usize, kernel: usize, stride: usize, device: &Device) 
         })
         .init(device)
 }
+
+/// The stem's max pool (torchvision: 3×3, stride 2, padding 1).
+const POOL_KERNEL: [usize; 2] = [3, 3];
+const POOL_STRIDE: [usize; 2] = [2, 2];
+const POOL_PADDING: (usize, usize, usize, usize) = (1, 1, 1, 1);
 
 /// Output length of a conv/pool along one axis.
 fn out_len(len: usize, kernel: usize, stride: usize, pad: usize) -> usize {
@@ -85,13 +91,15 @@ impl BasicBlock {
         }
     }
 
+    /// Channels-last, as the whole trunk runs (see [`crate::conv2d`]).
+    ///
     /// # Shapes
-    /// - `x`: `[batch, cin, h, w]` → `[batch, cout, ⌈h/stride⌉, ⌈w/stride⌉]`.
+    /// - `x`: `[batch, h, w, cin]` → `[batch, ⌈h/stride⌉, ⌈w/stride⌉, cout]`.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        let h = relu(self.norm1.forward(self.conv1.forward(x.clone())));
-        let h = self.norm2.forward(self.conv2.forward(h));
+        let h = relu(group_norm(&self.norm1, conv2d(&self.conv1, x.clone())));
+        let h = group_norm(&self.norm2, conv2d(&self.conv2, h));
         let skip = match &self.downsample {
-            Some(d) => d.norm.forward(d.conv.forward(x)),
+            Some(d) => group_norm(&d.norm, conv2d(&d.conv, x)),
             None => x,
         };
         relu(h + skip)
@@ -119,7 +127,6 @@ pub struct ResNet18Config {
 pub struct ResNet18 {
     stem: Conv2d,
     stem_norm: GroupNorm,
-    pool: MaxPool2d,
     stages: Vec<Vec<BasicBlock>>,
     out_channels: usize,
 }
@@ -166,10 +173,6 @@ impl ResNet18Config {
         ResNet18 {
             stem: conv(self.in_channels, stem_width, 7, 2, device),
             stem_norm: norm(stem_width, device),
-            pool: MaxPool2dConfig::new([3, 3])
-                .with_strides([2, 2])
-                .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
-                .init(),
             stages,
             out_channels: self.out_channels(),
         }
@@ -182,13 +185,22 @@ impl ResNet18 {
         self.out_channels
     }
 
+    /// Channels-first in and out, as torchvision's.
+    ///
     /// # Shapes
     /// - `x`: `[batch, in_channels, h, w]` → `[batch, out_channels, h', w']` with
     ///   `[h', w']` = [`ResNet18Config::output_size`] (76×76 → 3×3 at four stages).
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        let mut x = self
-            .pool
-            .forward(relu(self.stem_norm.forward(self.stem.forward(x))));
+        to_channels_first(self.forward_channels_last(to_channels_last(x)))
+    }
+
+    /// The trunk on channels-last maps, the layout it computes in.
+    ///
+    /// # Shapes
+    /// - `x`: `[batch, h, w, in_channels]` → `[batch, h', w', out_channels]`.
+    pub fn forward_channels_last(&self, x: Tensor<4>) -> Tensor<4> {
+        let stem = relu(group_norm(&self.stem_norm, conv2d(&self.stem, x)));
+        let mut x = max_pool2d(stem, POOL_KERNEL, POOL_STRIDE, POOL_PADDING);
         for stage in &self.stages {
             for block in stage {
                 x = block.forward(x);

@@ -13,6 +13,8 @@ use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Tensor, TensorData};
 
+use crate::conv2d::{conv2d, to_channels_first, to_channels_last};
+
 /// Sizes of the spatial softmax.
 #[derive(Config, Debug)]
 pub struct SpatialSoftmaxConfig {
@@ -87,7 +89,14 @@ impl SpatialSoftmax {
     /// # Shapes
     /// - `features`: `[batch, channels, h, w]` → `[batch, 2K]`.
     pub fn forward(&self, features: Tensor<4>) -> Tensor<2> {
-        expected_keypoints(self.keypoint_conv.forward(features), self.temperature)
+        self.forward_channels_last(to_channels_last(features))
+    }
+
+    /// # Shapes
+    /// - `features`: `[batch, h, w, channels]` → `[batch, 2K]`.
+    pub fn forward_channels_last(&self, features: Tensor<4>) -> Tensor<2> {
+        let maps = to_channels_first(conv2d(&self.keypoint_conv, features));
+        expected_keypoints(maps, self.temperature)
     }
 }
 

@@ -1,0 +1,526 @@
+//! 2D convolution, GroupNorm and max pooling on **channels-last** (`[B, H, W, C]`)
+//! feature maps, each convolution one large matrix product: the ResNet-18 camera
+//! encoders' arithmetic.
+//!
+//! burn-flex runs a 2D convolution per batch item as an NHWC conversion, an im2col and a
+//! GEMM whose columns are one image's output pixels, and its backward as a further
+//! convolution and a transposed one; it also converts every feature map between the
+//! channels-first layout and its own channels-last one on the way in and out of each
+//! convolution. In the cpu profile's training step that was over a third of the time
+//! (`policy/BENCH.md`). Here the feature map stays channels-last from the stem to the
+//! spatial softmax, and a convolution with a `kh × kw` kernel at stride `(sh, sw)` is:
+//!
+//! 1. zero-pad `x` to `Hq = sh·(H_out + ⌈(kh − 1)/sh⌉)` rows and the matching `Wq` columns
+//!    (padding, or trimming rows no window reaches);
+//! 2. view it as `[B, Hq/sh, sh, Wq/sw, sw, C]` (a free reshape): the input pixel of
+//!    output `(r, c)` at kernel offset `(i, j)` is `[b, r + i / sh, i % sh, c + j / sw, j % sw]`,
+//!    so each of the `kh·kw` offsets is a plain strided view `[B, H_out, 1, W_out, 1, C]`;
+//! 3. concatenate the views along the channels into `cols` `[B·H_out·W_out, kh·kw·C]`
+//!    (one copy: the im2col, in the weight's own `(i, j, c)` order);
+//! 4. `out = cols × Wᵀ (+ bias)`, `W` = the weight `[C_out, C_in, kh, kw]` permuted to
+//!    `[C_out, kh, kw, C_in]` and flattened: one GEMM of `B·H_out·W_out` rows, which is
+//!    already the channels-last output `[B, H_out, W_out, C_out]`.
+//!
+//! Autodiff runs the backward as two GEMMs of the same size plus the adjoint of the
+//! views (each offset's gradient added back into the padded input). The modules keep
+//! burn's [`Conv2d`] and [`GroupNorm`] parameters (same names and shapes), so checkpoints
+//! do not change; only the arithmetic and the layout between layers do.
+//!
+//! Supported: dilation 1, groups 1, explicit or no padding (all this crate uses).
+//! Anything else goes through burn's own forward, transposed on the way in and out.
+
+use burn::nn::conv::Conv2d;
+use burn::nn::{GroupNorm, PaddingConfig2d};
+use std::cell::RefCell;
+use std::collections::HashMap;
+
+use burn::tensor::ops::PadMode;
+use burn::tensor::{Device, Int, Tensor, TensorData};
+
+/// An NCHW tensor as NHWC (a view; the next op that needs contiguity copies it).
+pub fn to_channels_last(x: Tensor<4>) -> Tensor<4> {
+    x.permute([0, 2, 3, 1])
+}
+
+/// An NHWC tensor as NCHW.
+pub fn to_channels_first(x: Tensor<4>) -> Tensor<4> {
+    x.permute([0, 3, 1, 2])
+}
+
+/// A window layout: the input size, kernel, stride and padding `(top, left, bottom, right)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+struct Windows {
+    batch: usize,
+    size: [usize; 2],
+    kernel: [usize; 2],
+    stride: [usize; 2],
+    pad: (usize, usize, usize, usize),
+}
+
+impl Windows {
+    fn out_size(&self) -> [usize; 2] {
+        let (top, left, bottom, right) = self.pad;
+        let [h, w] = self.size;
+        let [kh, kw] = self.kernel;
+        let [sh, sw] = self.stride;
+        [
+            (h + top + bottom - kh) / sh + 1,
+            (w + left + right - kw) / sw + 1,
+        ]
+    }
+
+    /// For every output pixel `(b, r, c)` and kernel offset `(i, j)`, in that order, the
+    /// row of the input pixel in `[B·H·W (+ 1 fill row), C]`; the fill row `B·H·W` for
+    /// the padding.
+    fn rows(&self) -> Vec<i64> {
+        let [h, w] = self.size;
+        let [ho, wo] = self.out_size();
+        let [kh, kw] = self.kernel;
+        let [sh, sw] = self.stride;
+        let (top, left, _, _) = self.pad;
+        let fill = (self.batch * h * w) as i64;
+        let mut rows = Vec::with_capacity(self.batch * ho * wo * kh * kw);
+        for b in 0..self.batch {
+            for r in 0..ho {
+                for c in 0..wo {
+                    for i in 0..kh {
+                        let y = (r * sh + i).checked_sub(top).filter(|y| *y < h);
+                        for j in 0..kw {
+                            let x = (c * sw + j).checked_sub(left).filter(|x| *x < w);
+                            rows.push(match (y, x) {
+                                (Some(y), Some(x)) => ((b * h + y) * w + x) as i64,
+                                _ => fill,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        rows
+    }
+
+    /// [`Self::rows`] as a tensor, built once per layout and device and then reused.
+    fn row_tensor(&self, device: &Device) -> Tensor<1, Int> {
+        thread_local! {
+            static CACHE: RefCell<HashMap<(Windows, String), Tensor<1, Int>>> =
+                RefCell::new(HashMap::new());
+        }
+        let key = (*self, format!("{device:?}"));
+        CACHE.with(|cache| {
+            cache
+                .borrow_mut()
+                .entry(key)
+                .or_insert_with(|| {
+                    let rows = self.rows();
+                    let n = rows.len();
+                    Tensor::from_data(TensorData::new(rows, [n]), device)
+                })
+                .clone()
+        })
+    }
+
+    /// The windows of `x` as `[B·H_out·W_out, kh·kw·C]`, in the weight's own `(i, j, c)`
+    /// order: the im2col, filled with `fill` where a window overhangs the map.
+    ///
+    /// A tracked `x` is gathered as rows, so that its backward is one scatter-add
+    /// ([`Self::rows`]); an untracked one (the images, or inference) is copied from one
+    /// strided view per kernel offset, which needs no index (see the module doc).
+    fn im2col(&self, x: Tensor<4>, fill: f32) -> Tensor<2> {
+        let [batch, h, w, c] = x.dims();
+        let [ho, wo] = self.out_size();
+        let [kh, kw] = self.kernel;
+        if x.is_tracked() {
+            let device = x.device();
+            let flat = Tensor::cat(
+                vec![
+                    x.reshape([batch * h * w, c]),
+                    Tensor::full([1, c], fill, &device),
+                ],
+                0,
+            );
+            return flat
+                .select(0, self.row_tensor(&device))
+                .reshape([batch * ho * wo, kh * kw * c]);
+        }
+        if c < MIN_VIEW_CHANNELS {
+            return self.host_im2col(x, fill);
+        }
+        let views = self.views(x, fill);
+        let cols = if views.len() == 1 {
+            views.into_iter().next().expect("one view")
+        } else {
+            Tensor::cat(views, 5)
+        };
+        cols.reshape([batch * ho * wo, kh * kw * c])
+    }
+
+    /// The im2col written on the host: each window row is one run of `kw·C` adjacent
+    /// floats of the channels-last input, copied whole. For the camera images (C = 3) a
+    /// view per offset would copy runs of 3 floats, several times slower.
+    fn host_im2col(&self, x: Tensor<4>, fill: f32) -> Tensor<2> {
+        let [batch, h, w, c] = x.dims();
+        let device = x.device();
+        let [ho, wo] = self.out_size();
+        let [kh, kw] = self.kernel;
+        let [sh, sw] = self.stride;
+        let (top, left, _, _) = self.pad;
+        let data = x.into_data().convert::<f32>();
+        let src: &[f32] = data.as_slice().expect("converted to f32");
+        let row_len = kw * c;
+        let width = kh * row_len;
+        let mut cols = vec![fill; batch * ho * wo * width];
+        for (n, out) in cols.chunks_exact_mut(width).enumerate() {
+            let (b, r, col) = (n / (ho * wo), (n / wo) % ho, n % wo);
+            // Columns of the window inside the map: j in first..last.
+            let x0 = (col * sw) as isize - left as isize;
+            let first = (-x0).clamp(0, kw as isize) as usize;
+            let last = (w as isize - x0).clamp(0, kw as isize) as usize;
+            if first >= last {
+                continue;
+            }
+            for i in 0..kh {
+                let Some(y) = (r * sh + i).checked_sub(top).filter(|y| *y < h) else {
+                    continue;
+                };
+                let start = ((b * h + y) * w) as isize + x0 + first as isize;
+                let start = start as usize * c;
+                let len = (last - first) * c;
+                out[i * row_len + first * c..i * row_len + first * c + len]
+                    .copy_from_slice(&src[start..start + len]);
+            }
+        }
+        Tensor::from_data(TensorData::new(cols, [batch * ho * wo, width]), &device)
+    }
+
+    /// One strided view `[B, H_out, 1, W_out, 1, C]` per kernel offset, row-major in
+    /// `(i, j)`.
+    fn views(&self, x: Tensor<4>, fill: f32) -> Vec<Tensor<6>> {
+        let [batch, h, w, c] = x.dims();
+        let (top, left, bottom, right) = self.pad;
+        let [kh, kw] = self.kernel;
+        let [sh, sw] = self.stride;
+        let [ho, wo] = self.out_size();
+        let (hp, wp) = (h + top + bottom, w + left + right);
+        // Rows and columns the strided view needs: every window's start plus one stride.
+        let (hq, wq) = (
+            sh * (ho + (kh - 1).div_ceil(sh)),
+            sw * (wo + (kw - 1).div_ceil(sw)),
+        );
+        let mut x = x;
+        let (extra_h, extra_w) = (hq.saturating_sub(hp), wq.saturating_sub(wp));
+        if top + bottom + extra_h + left + right + extra_w > 0 {
+            x = x.pad(
+                [(top, bottom + extra_h), (left, right + extra_w), (0, 0)],
+                PadMode::Constant(fill),
+            );
+        }
+        if hp > hq {
+            x = x.narrow(1, 0, hq);
+        }
+        if wp > wq {
+            x = x.narrow(2, 0, wq);
+        }
+        let grid = x.reshape([batch, hq / sh, sh, wq / sw, sw, c]);
+        let mut views = Vec::with_capacity(kh * kw);
+        for i in 0..kh {
+            for j in 0..kw {
+                views.push(
+                    grid.clone()
+                        .narrow(1, i / sh, ho)
+                        .narrow(2, i % sh, 1)
+                        .narrow(3, j / sw, wo)
+                        .narrow(4, j % sw, 1),
+                );
+            }
+        }
+        views
+    }
+}
+
+/// Inputs with fewer channels (the camera images) are laid out by
+/// [`Windows::host_im2col`] when untracked.
+const MIN_VIEW_CHANNELS: usize = 16;
+
+/// `(top, left, bottom, right)` of a padding this module computes itself.
+fn explicit_padding(padding: &PaddingConfig2d) -> Option<(usize, usize, usize, usize)> {
+    match padding {
+        PaddingConfig2d::Valid => Some((0, 0, 0, 0)),
+        PaddingConfig2d::Explicit(top, left, bottom, right) => Some((*top, *left, *bottom, *right)),
+        PaddingConfig2d::Same => None,
+    }
+}
+
+/// `conv.forward(x)` on a channels-last input, computed as one GEMM (see the module doc).
+///
+/// # Shapes
+/// - `x`: `[batch, h, w, channels_in]` → `[batch, h_out, w_out, channels_out]`.
+pub fn conv2d(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
+    let (Some(pad), [1, 1], 1) = (explicit_padding(&conv.padding), conv.dilation, conv.groups)
+    else {
+        return to_channels_last(conv.forward(to_channels_first(x)));
+    };
+    let [batch, h, w, channels_in] = x.dims();
+    let [channels_out, _, kh, kw] = conv.weight.dims();
+    let windows = Windows {
+        batch,
+        size: [h, w],
+        kernel: [kh, kw],
+        stride: conv.stride,
+        pad,
+    };
+    let [ho, wo] = windows.out_size();
+    let cols = if [kh, kw] == [1, 1] && conv.stride == [1, 1] && pad == (0, 0, 0, 0) {
+        x.reshape([batch * h * w, channels_in])
+    } else {
+        windows.im2col(x, 0.0)
+    };
+    let weight = conv
+        .weight
+        .val()
+        .permute([0, 2, 3, 1])
+        .reshape([channels_out, kh * kw * channels_in]);
+    let mut out = cols.matmul(weight.transpose());
+    if let Some(bias) = &conv.bias {
+        out = out + bias.val().unsqueeze_dim(0);
+    }
+    out.reshape([batch, ho, wo, channels_out])
+}
+
+/// `norm.forward(x)` on a channels-last input: groups are runs of `C / G` adjacent
+/// channels, statistics over each group's channels and every pixel, as burn's.
+///
+/// # Shapes
+/// - `x`: `[batch, h, w, channels]` → the same.
+pub fn group_norm(norm: &GroupNorm, x: Tensor<4>) -> Tensor<4> {
+    let [batch, h, w, channels] = x.dims();
+    let groups = norm.num_groups;
+    let grouped = x.reshape([batch, h * w, groups, channels / groups]);
+    let mean = grouped.clone().mean_dim(3).mean_dim(1);
+    let centred = grouped - mean;
+    let var = centred.clone().square().mean_dim(3).mean_dim(1);
+    let normalized =
+        (centred / var.add_scalar(norm.epsilon).sqrt()).reshape([batch, h, w, channels]);
+    match (&norm.gamma, &norm.beta) {
+        (Some(gamma), Some(beta)) if norm.affine => {
+            normalized * gamma.val().reshape([1, 1, 1, channels])
+                + beta.val().reshape([1, 1, 1, channels])
+        }
+        _ => normalized,
+    }
+}
+
+/// Max pooling on a channels-last input with `-∞` padding, as burn's `MaxPool2d` with
+/// explicit padding and dilation 1.
+///
+/// # Shapes
+/// - `x`: `[batch, h, w, channels]` → `[batch, h_out, w_out, channels]`.
+pub fn max_pool2d(
+    x: Tensor<4>,
+    kernel: [usize; 2],
+    stride: [usize; 2],
+    pad: (usize, usize, usize, usize),
+) -> Tensor<4> {
+    let [batch, h, w, channels] = x.dims();
+    let windows = Windows {
+        batch,
+        size: [h, w],
+        kernel,
+        stride,
+        pad,
+    };
+    let [ho, wo] = windows.out_size();
+    windows
+        .im2col(x, f32::NEG_INFINITY)
+        .reshape([batch * ho * wo, kernel[0] * kernel[1], channels])
+        .max_dim(1)
+        .reshape([batch, ho, wo, channels])
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::module::Param;
+    use burn::nn::conv::Conv2dConfig;
+    use burn::nn::pool::MaxPool2dConfig;
+    use burn::nn::{GroupNormConfig, Initializer};
+    use burn::tensor::{Device, Distribution, Tolerance};
+
+    use super::*;
+
+    fn device() -> Device {
+        Default::default()
+    }
+
+    fn random(shape: [usize; 4], device: &Device) -> Tensor<4> {
+        Tensor::random(shape, Distribution::Normal(0.0, 1.0), device)
+    }
+
+    fn close(a: Tensor<4>, b: Tensor<4>, tolerance: f32) {
+        assert_eq!(a.dims(), b.dims());
+        a.into_data()
+            .assert_approx_eq::<f32>(&b.into_data(), Tolerance::rel_abs(1e-5, tolerance));
+    }
+
+    fn conv(
+        cin: usize,
+        cout: usize,
+        k: usize,
+        s: usize,
+        p: usize,
+        bias: bool,
+        device: &Device,
+    ) -> Conv2d {
+        Conv2dConfig::new([cin, cout], [k, k])
+            .with_stride([s, s])
+            .with_padding(PaddingConfig2d::Explicit(p, p, p, p))
+            .with_bias(bias)
+            .with_initializer(Initializer::Normal {
+                mean: 0.0,
+                std: 0.2,
+            })
+            .init(device)
+    }
+
+    /// Every convolution shape the camera encoders use, at their smallest widths: the
+    /// 7×7/2 stem on the images, the 3×3 block convolutions at stride 1 and 2, the 1×1/2
+    /// projection, the 1×1 keypoint convolution (with bias), on odd and even sizes (the
+    /// cpu profile's 40 × 72 crop runs 20 × 36 → 10 × 18 → 5 × 9 → 3 × 5; the paper's
+    /// 162 × 288 runs 81 × 144 → 41 × 72 → …). Fewer than 16 input channels take the host
+    /// im2col when untracked, 16 or more the strided views; tracked inputs the gather.
+    const SHAPES: [(usize, usize, usize, usize, usize, bool, [usize; 2]); 9] = [
+        (3, 16, 7, 2, 3, false, [40, 72]),
+        (3, 8, 7, 2, 3, false, [27, 33]),
+        (16, 16, 3, 1, 1, false, [10, 18]),
+        (16, 32, 3, 2, 1, false, [5, 9]),
+        (16, 32, 1, 2, 0, false, [5, 9]),
+        (32, 6, 1, 1, 0, true, [3, 5]),
+        (8, 8, 3, 1, 1, false, [10, 18]),
+        (8, 16, 1, 2, 0, false, [5, 9]),
+        (4, 8, 3, 1, 1, true, [7, 7]),
+    ];
+
+    #[test]
+    fn conv2d_matches_burn_for_every_shape_used() {
+        let device = device();
+        for (cin, cout, k, s, p, bias, [h, w]) in SHAPES {
+            let conv = conv(cin, cout, k, s, p, bias, &device);
+            let x = random([2, cin, h, w], &device);
+            let ours = to_channels_first(conv2d(&conv, to_channels_last(x.clone())));
+            close(ours, conv.forward(x), 1e-4);
+        }
+    }
+
+    #[test]
+    fn conv2d_gradients_match_burn() {
+        let device = device().autodiff();
+        for (cin, cout, k, s, p, bias, [h, w]) in SHAPES {
+            let conv = conv(cin, cout, k, s, p, bias, &device);
+            let x = random([2, cin, h, w], &device).require_grad();
+            let grads = |ours: bool| {
+                let y = if ours {
+                    to_channels_first(conv2d(&conv, to_channels_last(x.clone())))
+                } else {
+                    conv.forward(x.clone())
+                };
+                // A non-uniform upstream gradient.
+                let g = (y.clone() * y).sum().backward();
+                let gx = x.grad(&g).expect("x grad");
+                let gw = conv.weight.grad(&g).expect("weight grad");
+                let gb = conv.bias.as_ref().map(|b| b.grad(&g).expect("bias grad"));
+                (gx, gw, gb)
+            };
+            let (ox, ow, ob) = grads(true);
+            let (bx, bw, bb) = grads(false);
+            close(ox, bx, 1e-3);
+            close(ow, bw.clone(), 1e-3);
+            // An untracked input (the images): only the weight has a gradient.
+            let data = x.clone().detach();
+            let y = to_channels_first(conv2d(&conv, to_channels_last(data)));
+            let g = (y.clone() * y).sum().backward();
+            close(conv.weight.grad(&g).expect("weight grad"), bw, 1e-3);
+            if let (Some(o), Some(b)) = (ob, bb) {
+                o.into_data()
+                    .assert_approx_eq::<f32>(&b.into_data(), Tolerance::rel_abs(1e-5, 1e-3));
+            }
+        }
+    }
+
+    #[test]
+    fn group_norm_matches_burn_values_and_gradients() {
+        let device = device().autodiff();
+        for (groups, channels, [h, w]) in [(1, 16, [20, 36]), (2, 32, [5, 9]), (8, 128, [3, 5])] {
+            let mut norm = GroupNormConfig::new(groups, channels).init(&device);
+            // Non-trivial affine parameters.
+            norm.gamma = Some(Param::from_tensor(Tensor::<1>::random(
+                [channels],
+                Distribution::Uniform(0.5, 1.5),
+                &device,
+            )));
+            let x = random([3, channels, h, w], &device)
+                .mul_scalar(2.0)
+                .add_scalar(0.7)
+                .require_grad();
+            // The same non-uniform upstream gradient for both.
+            let weight = random([3, channels, h, w], &device);
+            let go = |ours: bool| {
+                let y = if ours {
+                    to_channels_first(group_norm(&norm, to_channels_last(x.clone())))
+                } else {
+                    norm.forward(x.clone())
+                };
+                let g = (y.clone() * weight.clone()).sum().backward();
+                let gx = x.grad(&g).expect("x grad");
+                let gg = norm
+                    .gamma
+                    .as_ref()
+                    .expect("affine")
+                    .grad(&g)
+                    .expect("gamma grad");
+                let gb = norm
+                    .beta
+                    .as_ref()
+                    .expect("affine")
+                    .grad(&g)
+                    .expect("beta grad");
+                (y.inner(), gx, gg, gb)
+            };
+            let (oy, ox, og, ob) = go(true);
+            let (by, bx, bg, bb) = go(false);
+            close(oy, by, 1e-4);
+            close(ox, bx, 1e-3);
+            og.into_data()
+                .assert_approx_eq::<f32>(&bg.into_data(), Tolerance::rel_abs(1e-5, 1e-3));
+            ob.into_data()
+                .assert_approx_eq::<f32>(&bb.into_data(), Tolerance::rel_abs(1e-5, 1e-3));
+        }
+    }
+
+    #[test]
+    fn max_pool_matches_burn_values_and_gradients() {
+        let device = device().autodiff();
+        let pool = MaxPool2dConfig::new([3, 3])
+            .with_strides([2, 2])
+            .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+            .init();
+        for [h, w] in [[20, 36], [81, 144], [5, 9]] {
+            let x = random([2, 4, h, w], &device).require_grad();
+            let go = |ours: bool| {
+                let y = if ours {
+                    to_channels_first(max_pool2d(
+                        to_channels_last(x.clone()),
+                        [3, 3],
+                        [2, 2],
+                        (1, 1, 1, 1),
+                    ))
+                } else {
+                    pool.forward(x.clone())
+                };
+                let g = (y.clone() * y.clone()).sum().backward();
+                (y.inner(), x.grad(&g).expect("x grad"))
+            };
+            let (oy, ox) = go(true);
+            let (by, bx) = go(false);
+            close(oy, by, 0.0);
+            close(ox, bx, 1e-5);
+        }
+    }
+}
