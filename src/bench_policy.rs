@@ -45,6 +45,10 @@ pub struct PolicyBenchArgs {
     /// Training batch (default: the profile's `train.batch_size`).
     #[arg(long)]
     pub train_batch: Option<usize>,
+    /// Also time replanning at these batch sizes (e.g. `1,2,4,8,16`: the evaluator's
+    /// W environments replanning together), comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    pub batches: Vec<usize>,
     /// Device: flex, or cuda / wgpu in builds with those features.
     #[arg(long, default_value = "flex")]
     pub device: String,
@@ -67,6 +71,9 @@ pub struct PolicyBench {
     denoise_b1_ms: f64,
     train_batch: usize,
     train_step_ms: Option<f64>,
+    /// `(batch, replan ms)` for `--batches`.
+    #[serde(default)]
+    latency_by_batch_ms: Vec<(usize, f64)>,
     peak_rss_mib: f64,
 }
 
@@ -221,6 +228,11 @@ fn measure(
     let b8 = raw_obs(&spec, 8, frames, 2);
     let (latency_b1_ms, denoise_b1_ms) = latency(&mut policy, &b1, args.repeats)?;
     let (latency_b8_ms, _) = latency(&mut policy, &b8, args.repeats.div_ceil(2))?;
+    let mut latency_by_batch_ms = Vec::with_capacity(args.batches.len());
+    for &batch in &args.batches {
+        let raw = raw_obs(&spec, batch, frames, 4 + batch as u64);
+        latency_by_batch_ms.push((batch, latency(&mut policy, &raw, args.repeats)?.0));
+    }
     drop(policy);
     let train_batch = args.train_batch.unwrap_or(profile.train.batch_size);
     let train_step_ms = train_step_ms(&run, &device, train_batch, args.train_steps)?;
@@ -233,6 +245,7 @@ fn measure(
         denoise_b1_ms,
         train_batch,
         train_step_ms,
+        latency_by_batch_ms,
         peak_rss_mib: peak_rss_mib(),
     })
 }
@@ -257,6 +270,10 @@ fn child(args: &PolicyBenchArgs, profile: &str, method: &str) -> anyhow::Result<
     ]);
     if let Some(b) = args.train_batch {
         cmd.args(["--train-batch", &b.to_string()]);
+    }
+    if !args.batches.is_empty() {
+        let list: Vec<String> = args.batches.iter().map(usize::to_string).collect();
+        cmd.args(["--batches", &list.join(",")]);
     }
     let out = cmd.output().context("running the benchmark child")?;
     if !out.status.success() {
@@ -286,6 +303,9 @@ pub fn run(args: &PolicyBenchArgs) -> anyhow::Result<ExitCode> {
     }
     for m in &args.methods {
         Method::from_name(m)?;
+    }
+    if args.batches.contains(&0) {
+        bail!("--batches: 0 is not a batch size");
     }
     let mut rows = Vec::new();
     for profile in &args.profiles {
@@ -321,6 +341,20 @@ pub fn run(args: &PolicyBenchArgs) -> anyhow::Result<ExitCode> {
             train,
             r.peak_rss_mib
         );
+    }
+    if !args.batches.is_empty() {
+        let header: Vec<String> = args.batches.iter().map(|b| format!("b{b} ms")).collect();
+        println!("\n| profile | method | replan {} |", header.join(" | "));
+        println!("| --- | --- |{}", " --- |".repeat(args.batches.len()));
+        for r in &rows {
+            let cells: Vec<String> = r
+                .latency_by_batch_ms
+                .iter()
+                .map(|(_, ms)| format!("{ms:.1}"))
+                .collect();
+            println!("| {} | {} | {} |", r.profile, r.method, cells.join(" | "));
+        }
+        println!();
     }
     let mut names: Vec<&str> = rows.iter().map(|r| r.profile.as_str()).collect();
     names.dedup();
