@@ -6,25 +6,34 @@
 //! GEMM whose columns are one image's output pixels, and its backward as a further
 //! convolution and a transposed one; it also converts every feature map between the
 //! channels-first layout and its own channels-last one on the way in and out of each
-//! convolution. In the cpu profile's training step that was over a third of the time
-//! (`policy/BENCH.md`). Here the feature map stays channels-last from the stem to the
-//! spatial softmax, and a convolution with a `kh × kw` kernel at stride `(sh, sw)` is:
+//! convolution. Here the feature map stays channels-last from the stem to the spatial
+//! softmax, and a convolution with a `kh × kw` kernel at stride `(sh, sw)` is
 //!
-//! 1. zero-pad `x` to `Hq = sh·(H_out + ⌈(kh − 1)/sh⌉)` rows and the matching `Wq` columns
-//!    (padding, or trimming rows no window reaches);
-//! 2. view it as `[B, Hq/sh, sh, Wq/sw, sw, C]` (a free reshape): the input pixel of
-//!    output `(r, c)` at kernel offset `(i, j)` is `[b, r + i / sh, i % sh, c + j / sw, j % sw]`,
-//!    so each of the `kh·kw` offsets is a plain strided view `[B, H_out, 1, W_out, 1, C]`;
-//! 3. concatenate the views along the channels into `cols` `[B·H_out·W_out, kh·kw·C]`
-//!    (one copy: the im2col, in the weight's own `(i, j, c)` order);
-//! 4. `out = cols × Wᵀ (+ bias)`, `W` = the weight `[C_out, C_in, kh, kw]` permuted to
-//!    `[C_out, kh, kw, C_in]` and flattened: one GEMM of `B·H_out·W_out` rows, which is
-//!    already the channels-last output `[B, H_out, W_out, C_out]`.
+//! > `out [B·H_out·W_out, C_out] = cols [B·H_out·W_out, kh·kw·C] × Wᵀ (+ bias)`,
 //!
-//! Autodiff runs the backward as two GEMMs of the same size plus the adjoint of the
-//! views (each offset's gradient added back into the padded input). The modules keep
-//! burn's [`Conv2d`] and [`GroupNorm`] parameters (same names and shapes), so checkpoints
-//! do not change; only the arithmetic and the layout between layers do.
+//! `W` the weight `[C_out, C_in, kh, kw]` permuted to `[C_out, kh, kw, C_in]` and
+//! flattened: one GEMM over the whole batch, whose output already is the channels-last
+//! `[B, H_out, W_out, C_out]`. `cols` is the im2col, row `(b, r, c)` holding the window of
+//! output pixel `(r, c)` in the weight's own `(i, j, c)` order, zero where the window
+//! overhangs the (padded) map. It is built one of three ways ([`Windows::im2col`]):
+//!
+//! - **tracked input** (a feature map that needs a gradient): the rows of the
+//!   `[B·H·W + 1, C]` map (the extra row is the fill) gathered by one index, so the
+//!   backward is a single scatter-add. Copying strided views instead would cost a
+//!   full-size zero-fill and add per kernel offset in the backward (measured: 28 % of a
+//!   cpu-profile training step);
+//! - **untracked, fewer than 16 channels** (the camera images): written on the host,
+//!   each window row one run of `kw·C` adjacent floats;
+//! - **untracked** otherwise (inference): `x` padded to `Hq = sh·(H_out + ⌈(kh − 1)/sh⌉)`
+//!   rows (and the matching `Wq` columns) and viewed as `[B, Hq/sh, sh, Wq/sw, sw, C]`,
+//!   a free reshape in which kernel offset `(i, j)` of every output pixel `(r, c)` is
+//!   `[b, r + i / sh, i % sh, c + j / sw, j % sw]`: one strided view per offset,
+//!   concatenated along the channels (one copy).
+//!
+//! Autodiff runs the backward as two GEMMs of the same size plus the gather's
+//! scatter-add. GroupNorm and the stem's max pool run on the same layout. The modules
+//! keep burn's [`Conv2d`] and [`GroupNorm`] parameters (same names and shapes), so
+//! checkpoints do not change; only the arithmetic and the layout between layers do.
 //!
 //! Supported: dilation 1, groups 1, explicit or no padding (all this crate uses).
 //! Anything else goes through burn's own forward, transposed on the way in and out.
