@@ -6,6 +6,17 @@
 //! so `mish(x) = x · n / (n + 2)` with `n = u (u + 2)`: one `exp`, and autodiff's backward
 //! is built from the same cheap products. `x` is capped at 20 inside the exponential (the
 //! ratio is 1 in f32 from x ≈ 9 on), so nothing overflows.
+//!
+//! On a tracked input the composite would record seven autodiff nodes, each with its
+//! own full-size backward pass. Instead the value and the derivative are computed on the
+//! detached input, and the output is `value + (x·d − detach(x·d))`: its value is exactly
+//! `value` (a − a = 0), and its only gradient path is `x·d`, so the
+//! backward is one product with the derivative
+//!
+//! > `mish′(x) = tanh(sp) + x · sech²(sp) · σ(x) = t + 4·x·u·(u + 1) / (n + 2)²`,
+//!
+//! with `sp = ln(1 + u)`, `t = n / (n + 2)`, `sech²(sp) = 4(u + 1)² / (n + 2)²` and
+//! `σ(x) = u / (1 + u)`; with `x` capped, the second term is below 1e-15 above the cap.
 
 use burn::tensor::Tensor;
 
@@ -17,9 +28,22 @@ const EXP_CAP: f32 = 20.0;
 /// # Shapes
 /// - `x`: any → same.
 pub fn mish<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    let u = x.clone().clamp_max(EXP_CAP).exp();
-    let n = u.clone() * (u + 2.0);
-    x * (n.clone() / (n + 2.0))
+    if !x.is_tracked() {
+        let u = x.clone().clamp_max(EXP_CAP).exp();
+        let n = u.clone() * (u + 2.0);
+        return x * (n.clone() / (n + 2.0));
+    }
+    let plain = x.clone().detach();
+    let capped = plain.clone().clamp_max(EXP_CAP);
+    let u = capped.clone().exp();
+    let n = u.clone() * (u.clone() + 2.0);
+    let denominator = n.clone() + 2.0;
+    let ratio = n / denominator.clone();
+    let slope = ratio.clone()
+        + capped * u.clone() * (u + 1.0) * 4.0 / (denominator.clone() * denominator);
+    let value = plain * ratio;
+    let linear = x * slope;
+    value + (linear.clone() - linear.detach())
 }
 
 #[cfg(test)]
@@ -44,6 +68,14 @@ mod tests {
         let far = mish(Tensor::<1>::from_floats([-200.0, 200.0, 1e30], &device));
         let far: Vec<f32> = far.into_data().try_to_vec::<f32>().expect("f32");
         assert_eq!(far, vec![-0.0, 200.0, 1e30]);
+    }
+
+    #[test]
+    fn a_tracked_input_gives_the_same_values() {
+        let device = Device::default().autodiff();
+        let plain = mish(inputs(&device)).into_data();
+        let tracked = mish(inputs(&device).require_grad()).into_data();
+        assert_eq!(plain, tracked);
     }
 
     #[test]
