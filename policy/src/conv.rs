@@ -15,8 +15,8 @@
 
 use burn::nn::PaddingConfig1d;
 use burn::nn::conv::{Conv1d, ConvTranspose1d};
-use burn::tensor::Tensor;
 use burn::tensor::ops::PadMode;
+use burn::tensor::{Int, Tensor, TensorData};
 
 /// `conv.forward(x)`, computed as one GEMM.
 ///
@@ -35,8 +35,15 @@ pub fn conv1d(conv: &Conv1d, x: Tensor<3>) -> Tensor<3> {
     gemm_conv(x, conv.weight.val(), bias, conv.stride, left, right)
 }
 
-/// `conv.forward(x)`, computed as a stride-1 GEMM convolution of the zero-interleaved input
-/// with the flipped kernel.
+/// `conv.forward(x)` as GEMM convolutions: at stride 1 the correlation with the flipped
+/// kernel; at stride `s > 1` the polyphase form, one stride-1 correlation per output phase.
+///
+/// `out[n] = Σ x[i]·w[k]` over `n = s·i − p + k`. The outputs `n = s·m + r` of phase `r`
+/// take the taps `k ≡ r + p (mod s)`, at input `i = m + d` with `d = (r + p − k) / s`;
+/// those `d` are consecutive, so phase `r` is a stride-1 correlation of `x` with its
+/// taps ordered by `d`, and the phases interleave into the output. That is `1/s` of the
+/// arithmetic of correlating the zero-interleaved input (`s − 1` of every `s` products
+/// there multiply a zero).
 ///
 /// # Shapes
 /// - `x`: `[batch, channels_in, length]` → `[batch, channels_out, length_out]`, with
@@ -44,27 +51,75 @@ pub fn conv1d(conv: &Conv1d, x: Tensor<3>) -> Tensor<3> {
 pub fn conv_transpose1d(conv: &ConvTranspose1d, x: Tensor<3>) -> Tensor<3> {
     let kernel = conv.kernel_size;
     let (stride, padding, padding_out) = (conv.stride, conv.padding, conv.padding_out);
-    if conv.dilation != 1 || conv.groups != 1 || padding + 1 > kernel {
+    let length = x.dims()[2];
+    let length_out = ((length - 1) * stride + kernel + padding_out).checked_sub(2 * padding);
+    if conv.dilation != 1
+        || conv.groups != 1
+        || padding + 1 > kernel
+        || stride == 0
+        || length_out.is_none_or(|l| l == 0)
+    {
         return conv.forward(x);
     }
-    let [batch, channels, length] = x.dims();
-    let spread = if stride > 1 {
-        // [B, C, L] → [B, C, L, stride] with zeros after each sample → [B, C, L·stride].
-        let mut parts = vec![x.clone().unsqueeze_dim::<4>(3)];
-        parts.extend(
-            (1..stride).map(|_| Tensor::<4>::zeros([batch, channels, length, 1], &x.device())),
-        );
-        Tensor::cat(parts, 3)
-            .reshape([batch, channels, length * stride])
-            .narrow(2, 0, (length - 1) * stride + 1)
-    } else {
-        x
-    };
-    // weight [C_in, C_out, K] → [C_out, C_in, K], flipped along K.
-    let weight = conv.weight.val().swap_dims(0, 1).flip([2]);
     let bias = conv.bias.as_ref().map(|b| b.val());
-    let edge = kernel - 1 - padding;
-    gemm_conv(spread, weight, bias, 1, edge, edge + padding_out)
+    if stride == 1 {
+        // weight [C_in, C_out, K] → [C_out, C_in, K], flipped along K.
+        let weight = conv.weight.val().swap_dims(0, 1).flip([2]);
+        let edge = kernel - 1 - padding;
+        return gemm_conv(x, weight, bias, 1, edge, edge + padding_out);
+    }
+    let length_out = length_out.unwrap_or_default();
+    let [batch, _, _] = x.dims();
+    let channels_out = conv.weight.dims()[1];
+    let (s, p) = (stride as isize, padding as isize);
+    // Per phase, its taps (offset d, tap k), d ascending.
+    let phases: Vec<Vec<(isize, usize)>> = (0..s)
+        .map(|r| {
+            let mut taps: Vec<(isize, usize)> = (0..kernel)
+                .filter(|&k| (r + p - k as isize).rem_euclid(s) == 0)
+                .map(|k| ((r + p - k as isize) / s, k))
+                .collect();
+            taps.sort_unstable();
+            taps
+        })
+        .collect();
+    let rows = length_out.div_ceil(stride);
+    let offsets = phases.iter().flatten().map(|(d, _)| *d);
+    let (d_min, d_max) = (
+        offsets.clone().min().unwrap_or(0),
+        offsets.max().unwrap_or(0),
+    );
+    let left = (-d_min).max(0) as usize;
+    let right = (rows as isize + d_max - length as isize).max(0) as usize;
+    let device = x.device();
+    let padded = x.pad([(left, right)], PadMode::Constant(0.0));
+    let outputs: Vec<Tensor<4>> = phases
+        .iter()
+        .map(|taps| {
+            let Some(&(first, _)) = taps.first() else {
+                // No tap lands on this phase: the bias alone.
+                let zeros = Tensor::<3>::zeros([batch, channels_out, rows], &device);
+                let out = match &bias {
+                    Some(b) => zeros + b.clone().reshape([1, channels_out, 1]),
+                    None => zeros,
+                };
+                return out.unsqueeze_dim(3);
+            };
+            let ks: Vec<i64> = taps.iter().map(|(_, k)| *k as i64).collect();
+            let index = Tensor::<1, Int>::from_data(TensorData::new(ks, [taps.len()]), &device);
+            // [C_in, C_out, K] → this phase's taps → [C_out, C_in, n_taps].
+            let weight = conv.weight.val().select(2, index).swap_dims(0, 1);
+            let window = padded.clone().narrow(
+                2,
+                (first + left as isize) as usize,
+                rows + taps.len() - 1,
+            );
+            gemm_conv(window, weight, bias.clone(), 1, 0, 0).unsqueeze_dim(3)
+        })
+        .collect();
+    Tensor::cat(outputs, 3)
+        .reshape([batch, channels_out, rows * stride])
+        .narrow(2, 0, length_out)
 }
 
 /// Cross-correlation of `x` `[B, C_in, L]` with `weight` `[C_out, C_in, K]` at `stride`,
@@ -148,10 +203,13 @@ mod tests {
     #[test]
     fn conv_transpose1d_matches_burn_for_the_upsample() {
         let device = device();
-        for (k, s, p) in [(4, 2, 1), (3, 1, 1)] {
+        // The decoders' upsample (k 4, s 2, p 1), a stride-1 one, and odd cases: a kernel
+        // that does not divide by the stride, output padding, a stride above the kernel.
+        for (k, s, p, po) in [(4, 2, 1, 0), (3, 1, 1, 0), (3, 2, 1, 1), (5, 2, 2, 0), (2, 3, 0, 1)] {
             let conv = ConvTranspose1dConfig::new([6, 5], k)
                 .with_stride(s)
                 .with_padding(p)
+                .with_padding_out(po)
                 .init(&device);
             let x = random([2, 6, 8], &device);
             let ours = conv_transpose1d(&conv, x.clone());
