@@ -39,8 +39,8 @@ pub fn mish<const D: usize>(x: Tensor<D>) -> Tensor<D> {
     let n = u.clone() * (u.clone() + 2.0);
     let denominator = n.clone() + 2.0;
     let ratio = n / denominator.clone();
-    let slope = ratio.clone()
-        + capped * u.clone() * (u + 1.0) * 4.0 / (denominator.clone() * denominator);
+    let slope =
+        ratio.clone() + capped * u.clone() * (u + 1.0) * 4.0 / (denominator.clone() * denominator);
     let value = plain * ratio;
     let linear = x * slope;
     value + (linear.clone() - linear.detach())

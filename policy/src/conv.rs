@@ -109,11 +109,10 @@ pub fn conv_transpose1d(conv: &ConvTranspose1d, x: Tensor<3>) -> Tensor<3> {
             let index = Tensor::<1, Int>::from_data(TensorData::new(ks, [taps.len()]), &device);
             // [C_in, C_out, K] → this phase's taps → [C_out, C_in, n_taps].
             let weight = conv.weight.val().select(2, index).swap_dims(0, 1);
-            let window = padded.clone().narrow(
-                2,
-                (first + left as isize) as usize,
-                rows + taps.len() - 1,
-            );
+            let window =
+                padded
+                    .clone()
+                    .narrow(2, (first + left as isize) as usize, rows + taps.len() - 1);
             gemm_conv(window, weight, bias.clone(), 1, 0, 0).unsqueeze_dim(3)
         })
         .collect();
@@ -205,7 +204,13 @@ mod tests {
         let device = device();
         // The decoders' upsample (k 4, s 2, p 1), a stride-1 one, and odd cases: a kernel
         // that does not divide by the stride, output padding, a stride above the kernel.
-        for (k, s, p, po) in [(4, 2, 1, 0), (3, 1, 1, 0), (3, 2, 1, 1), (5, 2, 2, 0), (2, 3, 0, 1)] {
+        for (k, s, p, po) in [
+            (4, 2, 1, 0),
+            (3, 1, 1, 0),
+            (3, 2, 1, 1),
+            (5, 2, 2, 0),
+            (2, 3, 0, 1),
+        ] {
             let conv = ConvTranspose1dConfig::new([6, 5], k)
                 .with_stride(s)
                 .with_padding(p)

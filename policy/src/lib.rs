@@ -10,6 +10,7 @@ pub mod conv;
 pub mod conv2d;
 pub mod diffusion;
 pub mod digit_attention;
+pub mod group_norm;
 pub mod mapping;
 pub mod methods;
 pub mod mlp;

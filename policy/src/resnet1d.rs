@@ -20,6 +20,7 @@ use burn::nn::{GroupNorm, GroupNormConfig, Linear, LinearConfig, PaddingConfig1d
 use burn::tensor::{Device, Tensor};
 
 use crate::conv::conv1d;
+use crate::group_norm::group_norm;
 use crate::mlp::Activation;
 
 /// Bad model settings or inputs, naming the module and the bad value.
@@ -147,10 +148,10 @@ impl ResidualBlock1d {
     /// - `x`: `[batch, channels_in, length]` → `[batch, channels_out, ⌈length / stride⌉]`.
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         let act = self.activation;
-        let h = act.apply(self.norm1.forward(conv1d(&self.conv1, x.clone())));
-        let h = self.norm2.forward(conv1d(&self.conv2, h));
+        let h = act.apply(group_norm(&self.norm1, conv1d(&self.conv1, x.clone())));
+        let h = group_norm(&self.norm2, conv1d(&self.conv2, h));
         let skip = match &self.skip {
-            Some((conv, norm)) => norm.forward(conv1d(conv, x)),
+            Some((conv, norm)) => group_norm(norm, conv1d(conv, x)),
             None => x,
         };
         act.apply(h + skip)
@@ -272,7 +273,7 @@ impl ResNet1d {
     pub fn forward_channels_first(&self, x: Tensor<3>) -> Tensor<2> {
         let mut h = self
             .activation
-            .apply(self.stem_norm.forward(conv1d(&self.stem, x)));
+            .apply(group_norm(&self.stem_norm, conv1d(&self.stem, x)));
         for block in &self.blocks {
             h = block.forward(h);
         }

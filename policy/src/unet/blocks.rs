@@ -64,7 +64,10 @@ impl Conv1dBlock {
     /// # Shapes
     /// - `x`: `[batch, channels_in, length]` → `[batch, channels_out, length]`.
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
-        mish(self.norm.forward(crate::conv::conv1d(&self.conv, x)))
+        mish(crate::group_norm::group_norm(
+            &self.norm,
+            crate::conv::conv1d(&self.conv, x),
+        ))
     }
 }
 

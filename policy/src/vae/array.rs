@@ -204,9 +204,10 @@ impl ArrayVae {
             self.base_length,
         ]);
         for stage in &self.stages {
-            let up = self
-                .activation
-                .apply(stage.norm.forward(conv_transpose1d(&stage.up, x)));
+            let up = self.activation.apply(crate::group_norm::group_norm(
+                &stage.norm,
+                conv_transpose1d(&stage.up, x),
+            ));
             x = stage.refine.forward(up);
         }
         let x = conv1d(&self.out_conv, x);
