@@ -31,15 +31,16 @@
 //!   concatenated along the channels (one copy).
 //!
 //! Autodiff runs the backward as two GEMMs of the same size plus the gather's
-//! scatter-add. GroupNorm and the stem's max pool run on the same layout. The modules
-//! keep burn's [`Conv2d`] and [`GroupNorm`] parameters (same names and shapes), so
+//! scatter-add. GroupNorm ([`crate::group_norm::group_norm_channels_last`]) and the
+//! stem's max pool run on the same layout. The modules
+//! keep burn's [`Conv2d`] and [`GroupNorm`](burn::nn::GroupNorm) parameters (same names and shapes), so
 //! checkpoints do not change; only the arithmetic and the layout between layers do.
 //!
 //! Supported: dilation 1, groups 1, explicit or no padding (all this crate uses).
 //! Anything else goes through burn's own forward, transposed on the way in and out.
 
+use burn::nn::PaddingConfig2d;
 use burn::nn::conv::Conv2d;
-use burn::nn::{GroupNorm, PaddingConfig2d};
 use std::cell::RefCell;
 use std::collections::HashMap;
 
@@ -295,29 +296,6 @@ pub fn conv2d(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     out.reshape([batch, ho, wo, channels_out])
 }
 
-/// `norm.forward(x)` on a channels-last input: groups are runs of `C / G` adjacent
-/// channels, statistics over each group's channels and every pixel, as burn's.
-///
-/// # Shapes
-/// - `x`: `[batch, h, w, channels]` → the same.
-pub fn group_norm(norm: &GroupNorm, x: Tensor<4>) -> Tensor<4> {
-    let [batch, h, w, channels] = x.dims();
-    let groups = norm.num_groups;
-    let grouped = x.reshape([batch, h * w, groups, channels / groups]);
-    let mean = grouped.clone().mean_dim(3).mean_dim(1);
-    let centred = grouped - mean;
-    let var = centred.clone().square().mean_dim(3).mean_dim(1);
-    let normalized =
-        (centred / var.add_scalar(norm.epsilon).sqrt()).reshape([batch, h, w, channels]);
-    match (&norm.gamma, &norm.beta) {
-        (Some(gamma), Some(beta)) if norm.affine => {
-            normalized * gamma.val().reshape([1, 1, 1, channels])
-                + beta.val().reshape([1, 1, 1, channels])
-        }
-        _ => normalized,
-    }
-}
-
 /// Max pooling on a channels-last input with `-∞` padding, as burn's `MaxPool2d` with
 /// explicit padding and dilation 1.
 ///
@@ -347,10 +325,9 @@ pub fn max_pool2d(
 
 #[cfg(test)]
 mod tests {
-    use burn::module::Param;
+    use burn::nn::Initializer;
     use burn::nn::conv::Conv2dConfig;
     use burn::nn::pool::MaxPool2dConfig;
-    use burn::nn::{GroupNormConfig, Initializer};
     use burn::tensor::{Device, Distribution, Tolerance};
 
     use super::*;
@@ -450,56 +427,6 @@ mod tests {
                 o.into_data()
                     .assert_approx_eq::<f32>(&b.into_data(), Tolerance::rel_abs(1e-5, 1e-3));
             }
-        }
-    }
-
-    #[test]
-    fn group_norm_matches_burn_values_and_gradients() {
-        let device = device().autodiff();
-        for (groups, channels, [h, w]) in [(1, 16, [20, 36]), (2, 32, [5, 9]), (8, 128, [3, 5])] {
-            let mut norm = GroupNormConfig::new(groups, channels).init(&device);
-            // Non-trivial affine parameters.
-            norm.gamma = Some(Param::from_tensor(Tensor::<1>::random(
-                [channels],
-                Distribution::Uniform(0.5, 1.5),
-                &device,
-            )));
-            let x = random([3, channels, h, w], &device)
-                .mul_scalar(2.0)
-                .add_scalar(0.7)
-                .require_grad();
-            // The same non-uniform upstream gradient for both.
-            let weight = random([3, channels, h, w], &device);
-            let go = |ours: bool| {
-                let y = if ours {
-                    to_channels_first(group_norm(&norm, to_channels_last(x.clone())))
-                } else {
-                    norm.forward(x.clone())
-                };
-                let g = (y.clone() * weight.clone()).sum().backward();
-                let gx = x.grad(&g).expect("x grad");
-                let gg = norm
-                    .gamma
-                    .as_ref()
-                    .expect("affine")
-                    .grad(&g)
-                    .expect("gamma grad");
-                let gb = norm
-                    .beta
-                    .as_ref()
-                    .expect("affine")
-                    .grad(&g)
-                    .expect("beta grad");
-                (y.inner(), gx, gg, gb)
-            };
-            let (oy, ox, og, ob) = go(true);
-            let (by, bx, bg, bb) = go(false);
-            close(oy, by, 1e-4);
-            close(ox, bx, 1e-3);
-            og.into_data()
-                .assert_approx_eq::<f32>(&bg.into_data(), Tolerance::rel_abs(1e-5, 1e-3));
-            ob.into_data()
-                .assert_approx_eq::<f32>(&bb.into_data(), Tolerance::rel_abs(1e-5, 1e-3));
         }
     }
 

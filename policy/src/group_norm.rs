@@ -1,5 +1,6 @@
 //! GroupNorm on channels-first `[B, C, L]` sequences with the affine folded into the
-//! normalisation, the U-Net's, the tactile ResNet1D's and the array VAE's.
+//! normalisation (the U-Net, the tactile ResNet1D, the array VAE), and on channels-last
+//! `[B, H, W, C]` maps (the camera encoders, see [`crate::conv2d`]).
 //!
 //! burn's `GroupNorm` records `x − μ`, its square, the division by `σ`, the product with
 //! γ and the sum with β: five full-size autodiff nodes, the division's backward the
@@ -16,7 +17,28 @@
 use burn::nn::GroupNorm;
 use burn::tensor::Tensor;
 
-/// `norm.forward(x)` with the affine folded in (see the module doc).
+/// The per-channel scale `γ / σ` and shift `β − μ·γ / σ` (no affine: `1 / σ`, `−μ / σ`)
+/// from per-channel `mean` and `inv_std`, broadcastable as `shape`.
+fn fold<const D: usize>(
+    norm: &GroupNorm,
+    mean: Tensor<D>,
+    inv_std: Tensor<D>,
+    shape: [usize; D],
+) -> (Tensor<D>, Tensor<D>) {
+    match (&norm.gamma, &norm.beta) {
+        (Some(gamma), Some(beta)) if norm.affine => {
+            let scale = inv_std * gamma.val().reshape(shape);
+            let shift = beta.val().reshape(shape) - mean * scale.clone();
+            (scale, shift)
+        }
+        _ => {
+            let shift = -(mean * inv_std.clone());
+            (inv_std, shift)
+        }
+    }
+}
+
+/// `norm.forward(x)` on a channels-first sequence (see the module doc).
 ///
 /// # Shapes
 /// - `x`: `[batch, channels, length]` → the same.
@@ -32,25 +54,35 @@ pub fn group_norm(norm: &GroupNorm, x: Tensor<3>) -> Tensor<3> {
     let mean = grouped.clone().mean_dim(2);
     let var = (grouped - mean.clone()).square().mean_dim(2);
     // [B, G, 1] → per channel [B, C, 1].
-    let per_channel = |t: Tensor<3>| {
-        t.reshape([batch, groups, 1])
-            .repeat_dim(2, per_group)
-            .reshape([batch, channels, 1])
-    };
+    let per_channel = |t: Tensor<3>| t.repeat_dim(2, per_group).reshape([batch, channels, 1]);
     let inv_std = per_channel(var.add_scalar(norm.epsilon).sqrt().recip());
-    let mean = per_channel(mean);
-    let (scale, shift) = match (&norm.gamma, &norm.beta) {
-        (Some(gamma), Some(beta)) if norm.affine => {
-            let scale = inv_std * gamma.val().reshape([1, channels, 1]);
-            let shift = beta.val().reshape([1, channels, 1]) - mean * scale.clone();
-            (scale, shift)
-        }
-        _ => {
-            let shift = -(mean * inv_std.clone());
-            (inv_std, shift)
-        }
-    };
+    let (scale, shift) = fold(norm, per_channel(mean), inv_std, [1, channels, 1]);
     x * scale + shift
+}
+
+/// `norm.forward(x)` on a channels-last map: groups are runs of `C / G` adjacent
+/// channels, statistics over each group's channels and every pixel, as burn's. The affine
+/// comes after the normalisation, as in burn's: on the camera encoders' small maps the
+/// folded form measured no faster (DP-VM steps A/B/A/B 0.57 / 0.58 / 0.62 / 0.61 s).
+///
+/// # Shapes
+/// - `x`: `[batch, h, w, channels]` → the same.
+pub fn group_norm_channels_last(norm: &GroupNorm, x: Tensor<4>) -> Tensor<4> {
+    let [batch, h, w, channels] = x.dims();
+    let groups = norm.num_groups;
+    let grouped = x.reshape([batch, h * w, groups, channels / groups]);
+    let mean = grouped.clone().mean_dim(3).mean_dim(1);
+    let centred = grouped - mean;
+    let var = centred.clone().square().mean_dim(3).mean_dim(1);
+    let normalized =
+        (centred / var.add_scalar(norm.epsilon).sqrt()).reshape([batch, h, w, channels]);
+    match (&norm.gamma, &norm.beta) {
+        (Some(gamma), Some(beta)) if norm.affine => {
+            normalized * gamma.val().reshape([1, 1, 1, channels])
+                + beta.val().reshape([1, 1, 1, channels])
+        }
+        _ => normalized,
+    }
 }
 
 #[cfg(test)]
@@ -60,23 +92,80 @@ mod tests {
     use burn::tensor::{Device, Distribution, Tolerance};
 
     use super::*;
+    use crate::conv2d::{to_channels_first, to_channels_last};
+
+    /// A GroupNorm with random γ and β.
+    fn norm(groups: usize, channels: usize, device: &Device) -> GroupNorm {
+        let mut norm = GroupNormConfig::new(groups, channels).init(device);
+        norm.gamma = Some(Param::from_tensor(Tensor::<1>::random(
+            [channels],
+            Distribution::Uniform(0.5, 1.5),
+            device,
+        )));
+        norm.beta = Some(Param::from_tensor(Tensor::<1>::random(
+            [channels],
+            Distribution::Uniform(-0.5, 0.5),
+            device,
+        )));
+        norm
+    }
+
+    #[test]
+    fn channels_last_matches_burn_values_and_gradients() {
+        let device = Device::default().autodiff();
+        // The camera encoders' stem (1 group of 16), stage 2 (2 of 32), stage 4 (8 of 128).
+        for (groups, channels, [h, w]) in [(1, 16, [20, 36]), (2, 32, [5, 9]), (8, 128, [3, 5])] {
+            let norm = norm(groups, channels, &device);
+            let x =
+                Tensor::<4>::random([3, channels, h, w], Distribution::Normal(0.7, 2.0), &device)
+                    .require_grad();
+            let weight =
+                Tensor::<4>::random([3, channels, h, w], Distribution::Normal(0.0, 1.0), &device);
+            let go = |ours: bool, track: bool| {
+                let input = if track { x.clone() } else { x.clone().detach() };
+                let y = if ours {
+                    to_channels_first(group_norm_channels_last(&norm, to_channels_last(input)))
+                } else {
+                    norm.forward(input)
+                };
+                let g = (y.clone() * weight.clone()).sum().backward();
+                (
+                    y.inner().into_data(),
+                    track.then(|| x.grad(&g).expect("x grad").into_data()),
+                    norm.gamma
+                        .as_ref()
+                        .expect("gamma")
+                        .grad(&g)
+                        .expect("gamma grad")
+                        .into_data(),
+                    norm.beta
+                        .as_ref()
+                        .expect("beta")
+                        .grad(&g)
+                        .expect("beta grad")
+                        .into_data(),
+                )
+            };
+            for track in [true, false] {
+                let (oy, ox, og, ob) = go(true, track);
+                let (by, bx, bg, bb) = go(false, track);
+                let tolerance = Tolerance::rel_abs(1e-4, 1e-4);
+                oy.assert_approx_eq::<f32>(&by, tolerance);
+                if let (Some(o), Some(b)) = (ox, bx) {
+                    o.assert_approx_eq::<f32>(&b, tolerance);
+                }
+                og.assert_approx_eq::<f32>(&bg, Tolerance::rel_abs(1e-4, 1e-3));
+                ob.assert_approx_eq::<f32>(&bb, Tolerance::rel_abs(1e-4, 1e-3));
+            }
+        }
+    }
 
     #[test]
     fn matches_burn_values_and_gradients() {
         let device = Device::default().autodiff();
         // The U-Net's (8 groups), the ResNet1D's on a 748-long map, one group.
         for (groups, channels, length) in [(8, 64, 16), (8, 16, 748), (1, 16, 94)] {
-            let mut norm = GroupNormConfig::new(groups, channels).init(&device);
-            norm.gamma = Some(Param::from_tensor(Tensor::<1>::random(
-                [channels],
-                Distribution::Uniform(0.5, 1.5),
-                &device,
-            )));
-            norm.beta = Some(Param::from_tensor(Tensor::<1>::random(
-                [channels],
-                Distribution::Uniform(-0.5, 0.5),
-                &device,
-            )));
+            let norm = norm(groups, channels, &device);
             let x = Tensor::<3>::random(
                 [3, channels, length],
                 Distribution::Normal(0.7, 2.0),

@@ -14,7 +14,8 @@ use burn::nn::{GroupNorm, GroupNormConfig, Initializer, PaddingConfig2d};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 
-use crate::conv2d::{conv2d, group_norm, max_pool2d, to_channels_first, to_channels_last};
+use crate::conv2d::{conv2d, max_pool2d, to_channels_first, to_channels_last};
+use crate::group_norm::group_norm_channels_last as group_norm;
 
 /// Channels per GroupNorm group (diffusion_policy: `num_groups = num_features // 16`).
 pub const CHANNELS_PER_GROUP: usize = 16;
