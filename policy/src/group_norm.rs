@@ -110,6 +110,50 @@ mod tests {
         norm
     }
 
+    /// Asserts that `ours` gives burn's GroupNorm values and gradients (input, γ, β) for a
+    /// non-uniform upstream gradient, on a tracked and on an untracked input.
+    fn assert_matches_burn<const D: usize>(
+        norm: &GroupNorm,
+        x: Tensor<D>,
+        ours: impl Fn(Tensor<D>) -> Tensor<D>,
+    ) {
+        let x = x.require_grad();
+        let weight = Tensor::<D>::random(x.shape(), Distribution::Normal(0.0, 1.0), &x.device());
+        let param_grad = |p: &Option<Param<Tensor<1>>>, g: &burn::tensor::Gradients| {
+            p.as_ref()
+                .expect("affine")
+                .grad(g)
+                .expect("param grad")
+                .into_data()
+        };
+        let go = |mine: bool, track: bool| {
+            let input = if track { x.clone() } else { x.clone().detach() };
+            let y = if mine {
+                ours(input)
+            } else {
+                norm.forward(input)
+            };
+            let g = (y.clone() * weight.clone()).sum().backward();
+            (
+                y.inner().into_data(),
+                track.then(|| x.grad(&g).expect("x grad").into_data()),
+                param_grad(&norm.gamma, &g),
+                param_grad(&norm.beta, &g),
+            )
+        };
+        for track in [true, false] {
+            let (oy, ox, og, ob) = go(true, track);
+            let (by, bx, bg, bb) = go(false, track);
+            let tolerance = Tolerance::rel_abs(1e-4, 1e-4);
+            oy.assert_approx_eq::<f32>(&by, tolerance);
+            if let (Some(o), Some(b)) = (ox, bx) {
+                o.assert_approx_eq::<f32>(&b, tolerance);
+            }
+            og.assert_approx_eq::<f32>(&bg, Tolerance::rel_abs(1e-4, 1e-3));
+            ob.assert_approx_eq::<f32>(&bb, Tolerance::rel_abs(1e-4, 1e-3));
+        }
+    }
+
     #[test]
     fn channels_last_matches_burn_values_and_gradients() {
         let device = Device::default().autodiff();
@@ -117,46 +161,10 @@ mod tests {
         for (groups, channels, [h, w]) in [(1, 16, [20, 36]), (2, 32, [5, 9]), (8, 128, [3, 5])] {
             let norm = norm(groups, channels, &device);
             let x =
-                Tensor::<4>::random([3, channels, h, w], Distribution::Normal(0.7, 2.0), &device)
-                    .require_grad();
-            let weight =
-                Tensor::<4>::random([3, channels, h, w], Distribution::Normal(0.0, 1.0), &device);
-            let go = |ours: bool, track: bool| {
-                let input = if track { x.clone() } else { x.clone().detach() };
-                let y = if ours {
-                    to_channels_first(group_norm_channels_last(&norm, to_channels_last(input)))
-                } else {
-                    norm.forward(input)
-                };
-                let g = (y.clone() * weight.clone()).sum().backward();
-                (
-                    y.inner().into_data(),
-                    track.then(|| x.grad(&g).expect("x grad").into_data()),
-                    norm.gamma
-                        .as_ref()
-                        .expect("gamma")
-                        .grad(&g)
-                        .expect("gamma grad")
-                        .into_data(),
-                    norm.beta
-                        .as_ref()
-                        .expect("beta")
-                        .grad(&g)
-                        .expect("beta grad")
-                        .into_data(),
-                )
-            };
-            for track in [true, false] {
-                let (oy, ox, og, ob) = go(true, track);
-                let (by, bx, bg, bb) = go(false, track);
-                let tolerance = Tolerance::rel_abs(1e-4, 1e-4);
-                oy.assert_approx_eq::<f32>(&by, tolerance);
-                if let (Some(o), Some(b)) = (ox, bx) {
-                    o.assert_approx_eq::<f32>(&b, tolerance);
-                }
-                og.assert_approx_eq::<f32>(&bg, Tolerance::rel_abs(1e-4, 1e-3));
-                ob.assert_approx_eq::<f32>(&bb, Tolerance::rel_abs(1e-4, 1e-3));
-            }
+                Tensor::<4>::random([3, channels, h, w], Distribution::Normal(0.7, 2.0), &device);
+            assert_matches_burn(&norm, x, |x| {
+                to_channels_first(group_norm_channels_last(&norm, to_channels_last(x)))
+            });
         }
     }
 
@@ -170,44 +178,8 @@ mod tests {
                 [3, channels, length],
                 Distribution::Normal(0.7, 2.0),
                 &device,
-            )
-            .require_grad();
-            let weight = Tensor::<3>::random(
-                [3, channels, length],
-                Distribution::Normal(0.0, 1.0),
-                &device,
             );
-            let go = |ours: bool| {
-                let y = if ours {
-                    group_norm(&norm, x.clone())
-                } else {
-                    norm.forward(x.clone())
-                };
-                let g = (y.clone() * weight.clone()).sum().backward();
-                (
-                    y.inner().into_data(),
-                    x.grad(&g).expect("x grad").into_data(),
-                    norm.gamma
-                        .as_ref()
-                        .expect("gamma")
-                        .grad(&g)
-                        .expect("gamma grad")
-                        .into_data(),
-                    norm.beta
-                        .as_ref()
-                        .expect("beta")
-                        .grad(&g)
-                        .expect("beta grad")
-                        .into_data(),
-                )
-            };
-            let (oy, ox, og, ob) = go(true);
-            let (by, bx, bg, bb) = go(false);
-            let tolerance = Tolerance::rel_abs(1e-4, 1e-4);
-            oy.assert_approx_eq::<f32>(&by, tolerance);
-            ox.assert_approx_eq::<f32>(&bx, tolerance);
-            og.assert_approx_eq::<f32>(&bg, Tolerance::rel_abs(1e-4, 1e-3));
-            ob.assert_approx_eq::<f32>(&bb, Tolerance::rel_abs(1e-4, 1e-3));
+            assert_matches_burn(&norm, x, |x| group_norm(&norm, x));
         }
     }
 }
