@@ -372,7 +372,10 @@ mod tests {
     /// cpu profile's 40 × 72 crop runs 20 × 36 → 10 × 18 → 5 × 9 → 3 × 5; the paper's
     /// 162 × 288 runs 81 × 144 → 41 × 72 → …). Fewer than 16 input channels take the host
     /// im2col when untracked, 16 or more the strided views; tracked inputs the gather.
-    const SHAPES: [(usize, usize, usize, usize, usize, bool, [usize; 2]); 9] = [
+    /// `(in, out, kernel, stride, padding, bias, [h, w])`.
+    type Case = (usize, usize, usize, usize, usize, bool, [usize; 2]);
+
+    const SHAPES: [Case; 9] = [
         (3, 16, 7, 2, 3, false, [40, 72]),
         (3, 8, 7, 2, 3, false, [27, 33]),
         (16, 16, 3, 1, 1, false, [10, 18]),
