@@ -28,17 +28,20 @@ const EXP_CAP: f32 = 20.0;
 /// # Shapes
 /// - `x`: any → same.
 pub fn mish<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    if !x.is_tracked() {
-        let u = x.clone().clamp_max(EXP_CAP).exp();
-        let n = u.clone() * (u + 2.0);
-        return x * (n.clone() / (n + 2.0));
-    }
-    let plain = x.clone().detach();
+    let tracked = x.is_tracked();
+    let plain = if tracked {
+        x.clone().detach()
+    } else {
+        x.clone()
+    };
     let capped = plain.clone().clamp_max(EXP_CAP);
     let u = capped.clone().exp();
     let n = u.clone() * (u.clone() + 2.0);
     let denominator = n.clone() + 2.0;
     let ratio = n / denominator.clone();
+    if !tracked {
+        return plain * ratio;
+    }
     let slope =
         ratio.clone() + capped * u.clone() * (u + 1.0) * 4.0 / (denominator.clone() * denominator);
     let value = plain * ratio;

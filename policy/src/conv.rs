@@ -52,15 +52,20 @@ pub fn conv_transpose1d(conv: &ConvTranspose1d, x: Tensor<3>) -> Tensor<3> {
     let kernel = conv.kernel_size;
     let (stride, padding, padding_out) = (conv.stride, conv.padding, conv.padding_out);
     let length = x.dims()[2];
-    let length_out = ((length - 1) * stride + kernel + padding_out).checked_sub(2 * padding);
-    if conv.dilation != 1
-        || conv.groups != 1
-        || padding + 1 > kernel
-        || stride == 0
-        || length_out.is_none_or(|l| l == 0)
-    {
+    let length_out = length
+        .checked_sub(1)
+        .map(|l| l * stride + kernel + padding_out)
+        .and_then(|l| l.checked_sub(2 * padding))
+        .filter(|l| *l > 0);
+    let (Some(length_out), 1, 1, true, true) = (
+        length_out,
+        conv.dilation,
+        conv.groups,
+        padding < kernel,
+        stride > 0,
+    ) else {
         return conv.forward(x);
-    }
+    };
     let bias = conv.bias.as_ref().map(|b| b.val());
     if stride == 1 {
         // weight [C_in, C_out, K] → [C_out, C_in, K], flipped along K.
@@ -68,7 +73,6 @@ pub fn conv_transpose1d(conv: &ConvTranspose1d, x: Tensor<3>) -> Tensor<3> {
         let edge = kernel - 1 - padding;
         return gemm_conv(x, weight, bias, 1, edge, edge + padding_out);
     }
-    let length_out = length_out.unwrap_or_default();
     let [batch, _, _] = x.dims();
     let channels_out = conv.weight.dims()[1];
     let (s, p) = (stride as isize, padding as isize);

@@ -17,27 +17,6 @@
 use burn::nn::GroupNorm;
 use burn::tensor::Tensor;
 
-/// The per-channel scale `γ / σ` and shift `β − μ·γ / σ` (no affine: `1 / σ`, `−μ / σ`)
-/// from per-channel `mean` and `inv_std`, broadcastable as `shape`.
-fn fold<const D: usize>(
-    norm: &GroupNorm,
-    mean: Tensor<D>,
-    inv_std: Tensor<D>,
-    shape: [usize; D],
-) -> (Tensor<D>, Tensor<D>) {
-    match (&norm.gamma, &norm.beta) {
-        (Some(gamma), Some(beta)) if norm.affine => {
-            let scale = inv_std * gamma.val().reshape(shape);
-            let shift = beta.val().reshape(shape) - mean * scale.clone();
-            (scale, shift)
-        }
-        _ => {
-            let shift = -(mean * inv_std.clone());
-            (inv_std, shift)
-        }
-    }
-}
-
 /// `norm.forward(x)` on a channels-first sequence (see the module doc).
 ///
 /// # Shapes
@@ -56,7 +35,19 @@ pub fn group_norm(norm: &GroupNorm, x: Tensor<3>) -> Tensor<3> {
     // [B, G, 1] → per channel [B, C, 1].
     let per_channel = |t: Tensor<3>| t.repeat_dim(2, per_group).reshape([batch, channels, 1]);
     let inv_std = per_channel(var.add_scalar(norm.epsilon).sqrt().recip());
-    let (scale, shift) = fold(norm, per_channel(mean), inv_std, [1, channels, 1]);
+    let mean = per_channel(mean);
+    // scale = γ / σ, shift = β − μ·γ / σ (no affine: 1 / σ and −μ / σ).
+    let (scale, shift) = match (&norm.gamma, &norm.beta) {
+        (Some(gamma), Some(beta)) if norm.affine => {
+            let scale = inv_std * gamma.val().reshape([1, channels, 1]);
+            let shift = beta.val().reshape([1, channels, 1]) - mean * scale.clone();
+            (scale, shift)
+        }
+        _ => {
+            let shift = -(mean * inv_std.clone());
+            (inv_std, shift)
+        }
+    };
     x * scale + shift
 }
 
