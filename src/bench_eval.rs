@@ -69,6 +69,7 @@ pub fn run(args: &EvalBenchArgs) -> anyhow::Result<ExitCode> {
                 shard: Shard::ALL,
                 workers,
                 envs_per_worker: args.envs_per_worker,
+                policy_threads: 1,
                 record: if args.trace { args.episodes } else { 0 },
                 device: cgp_policy::backend::default_device(),
                 faults: Faults::default(),

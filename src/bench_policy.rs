@@ -9,18 +9,20 @@
 //! (`VmHWM`) is that configuration's alone.
 
 use std::borrow::Cow;
+use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use burn::optim::GradientsParams;
 use cgp_policy::backend::device_by_name;
 use cgp_policy::methods::Method;
 use cgp_policy::methods::build::{DataSpec, RunConfig, TactileSpec};
+use cgp_policy::methods::denoiser::Denoiser;
 use cgp_policy::policy::{PlanOptions, PlanSeed};
-use cgp_policy::preprocess::{ImagePipeline, RawObs, RawTactile};
+use cgp_policy::preprocess::{RawObs, RawTactile};
 use cgp_policy::profile::Profile;
 use cgp_policy::rng::SplitMix64;
+use cgp_policy::train::{Batch, BatchArray, Column, DenoiserLoss, Draw, Sharding, step_grads};
 use cgp_policy::trained::TrainedPolicy;
 use clap::Args;
 
@@ -49,6 +51,9 @@ pub struct PolicyBenchArgs {
     /// W environments replanning together), comma-separated.
     #[arg(long, value_delimiter = ',')]
     pub batches: Vec<usize>,
+    /// Threads of a training step (over the profile's `train.shards`; default: every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Device: flex, or cuda / wgpu in builds with those features.
     #[arg(long, default_value = "flex")]
     pub device: String,
@@ -158,39 +163,87 @@ fn latency(
     Ok((median(&mut total), median(&mut denoise)))
 }
 
+/// A synthetic training batch with the loader's keys and shapes: `n_obs` frames of images,
+/// state and taxels, and a `horizon`-long trajectory of the denoiser's width.
+fn train_batch(run: &RunConfig, batch: usize, seed: u64) -> Batch {
+    let h = &run.profile.horizon;
+    let raw = raw_obs(&run.data, batch, h.n_obs_steps, seed);
+    let frames = h.n_obs_steps;
+    let [ih, iw] = run.data.image_size;
+    let mut arrays = BTreeMap::new();
+    let mut put = |key: &str, shape: Vec<usize>, data: Column| {
+        arrays.insert(key.to_owned(), BatchArray { shape, data });
+    };
+    for (key, image) in run.data.cameras.iter().zip(&raw.images) {
+        put(
+            key,
+            vec![batch, frames, ih, iw, 3],
+            Column::U8(image.to_vec()),
+        );
+    }
+    put(
+        cgp_data::STATE,
+        vec![batch, frames, run.data.state_dim],
+        Column::F32(raw.state.clone()),
+    );
+    if let Some(RawTactile::Array(t)) = &raw.tactile {
+        put(
+            cgp_data::TACTILE,
+            vec![batch, frames, 748, 3],
+            Column::F32(t.to_vec()),
+        );
+    }
+    let width = run.model.denoiser().unet.input_dim;
+    let mut rng = SplitMix64::new(seed ^ 0x7A11);
+    let traj = (0..batch * h.horizon * width)
+        .map(|_| rng.below(2000) as f32 / 1000.0 - 1.0)
+        .collect();
+    put(
+        cgp_data::TARGET,
+        vec![batch, h.horizon, width],
+        Column::F32(traj),
+    );
+    Batch {
+        windows: (0..batch).collect(),
+        arrays,
+    }
+}
+
+/// The median time of a real training step of the denoiser: [`step_grads`] over the
+/// profile's `train.shards` on `threads` threads with the training loss, then AdamW.
 fn train_step_ms(
     run: &RunConfig,
     device: &burn::tensor::Device,
     batch: usize,
     steps: usize,
+    threads: usize,
 ) -> anyhow::Result<Option<f64>> {
     if steps == 0 {
         return Ok(None);
     }
     let device = device.clone().autodiff();
-    let config = run.model.denoiser();
-    let mut model = config.init(&device)?;
+    let mut model = run.model.denoiser().init(&device)?;
     let mut optim = run.profile.train.optimizer.init();
-    let schedule = run.profile.noise_scheduler()?;
-    let pipeline = ImagePipeline::of_run(run);
-    let h = &run.profile.horizon;
-    let raw = raw_obs(&run.data, batch, h.n_obs_steps, 3);
+    let loss = DenoiserLoss::new(run, &run.data, 3, cgp_data::TARGET, &device)?;
+    let loss_fn = |m: &Denoiser, b: &Batch, draw: Draw| loss.loss(m, b, draw);
+    let sharding = Sharding {
+        shards: run.profile.train.shards.min(batch),
+        threads,
+    };
+    let data = train_batch(run, batch, 3);
     let mut times = Vec::new();
-    for step in 0..=steps {
+    for step in 0..=steps as u64 {
         let start = Instant::now();
-        let mut crop = SplitMix64::new(step as u64);
-        let obs = pipeline.obs_batch(&raw, &run.data, Some(&mut crop), &device)?;
-        let y0 = burn::tensor::Tensor::<3>::random(
-            [batch, h.horizon, config.unet.input_dim],
-            burn::tensor::Distribution::Uniform(-1.0, 1.0),
+        let grads = step_grads(
+            &model,
+            &data,
+            step,
+            sharding,
             &device,
-        );
-        let t: Vec<usize> = (0..batch)
-            .map(|i| (i * 37 + step) % run.profile.diffusion.train_timesteps)
-            .collect();
-        let loss = model.loss(obs, y0, &t, &schedule)?;
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optim.step(1e-4, model, grads);
+            &loss_fn,
+            "diffusion",
+        )?;
+        model = optim.step(1e-4, model, grads.grads);
         let _ = device.sync();
         if step > 0 {
             times.push(start.elapsed().as_secs_f64() * 1e3);
@@ -222,6 +275,7 @@ fn measure(
             cgp_policy::methods::build::MethodModel::Diffusion(d) => d.init(&device)?.num_params(),
         }
     };
+    let threads = crate::threads::resolve(args.threads)?;
     let mut policy = TrainedPolicy::untrained(run.clone(), &device)?;
     let frames = profile.horizon.n_obs_steps;
     let b1 = raw_obs(&spec, 1, frames, 1);
@@ -235,7 +289,7 @@ fn measure(
     }
     drop(policy);
     let train_batch = args.train_batch.unwrap_or(profile.train.batch_size);
-    let train_step_ms = train_step_ms(&run, &device, train_batch, args.train_steps)?;
+    let train_step_ms = train_step_ms(&run, &device, train_batch, args.train_steps, threads)?;
     Ok(PolicyBench {
         profile: profile.name.clone(),
         method: method.name().to_owned(),
@@ -270,6 +324,9 @@ fn child(args: &PolicyBenchArgs, profile: &str, method: &str) -> anyhow::Result<
     ]);
     if let Some(b) = args.train_batch {
         cmd.args(["--train-batch", &b.to_string()]);
+    }
+    if let Some(t) = args.threads {
+        cmd.args(["--threads", &t.to_string()]);
     }
     if !args.batches.is_empty() {
         let list: Vec<String> = args.batches.iter().map(usize::to_string).collect();

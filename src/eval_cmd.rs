@@ -37,6 +37,10 @@ pub struct EvalArgs {
     /// Environments per worker.
     #[arg(long, default_value_t = 2)]
     pub envs_per_worker: usize,
+    /// Threads that plan one batch of environments' replanning requests (default: the
+    /// number of cores). The records are the same for every value.
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Base seed; episode i runs from (seed, 2^63 + i), never a collection seed (default:
     /// the run's collection seed).
     #[arg(long)]
@@ -231,6 +235,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         shard,
         workers,
         envs_per_worker: args.envs_per_worker,
+        policy_threads: crate::threads::resolve(args.threads)?,
         record,
         device: cgp_policy::backend::device_by_name(&args.device)?,
         faults: Faults {

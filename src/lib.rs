@@ -19,6 +19,7 @@ pub mod robots;
 pub mod sensors;
 pub mod stats;
 pub mod tasks_cmd;
+pub mod threads;
 pub mod train_cmd;
 pub mod viz;
 pub mod viz_eval;

@@ -43,6 +43,10 @@ pub struct TrainArgs {
     /// Device: flex (CPU), or cuda / wgpu in builds with those features.
     #[arg(long, default_value = "flex")]
     pub device: String,
+    /// Threads that work a step's shards (the profile's `train.shards`); default: every
+    /// core. The result is the same for any value; give two runs side by side fewer.
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// No progress bars; print one line per stage and checkpoint.
     #[arg(long)]
     pub quiet: bool,
@@ -103,6 +107,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         profile,
         resume: args.resume,
         device,
+        threads: crate::threads::resolve(args.threads)?,
     };
     let bar = bar(args.quiet);
     let mut smoothed: Option<f64> = None;

@@ -566,6 +566,7 @@ fn predictions_are_paired_with_the_observation_after_k_targets() {
         shard: Shard::ALL,
         workers: 2,
         envs_per_worker: 1,
+        policy_threads: 1,
         record: 0,
         device: cgp_policy::backend::default_device(),
         faults: Faults::default(),

@@ -41,8 +41,8 @@
 
 use burn::nn::PaddingConfig2d;
 use burn::nn::conv::Conv2d;
-use std::cell::RefCell;
 use std::collections::HashMap;
+use std::sync::{Mutex, OnceLock};
 
 use burn::tensor::ops::PadMode;
 use burn::tensor::{Device, Int, Tensor, TensorData};
@@ -109,24 +109,24 @@ impl Windows {
         rows
     }
 
-    /// [`Self::rows`] as a tensor, built once per layout and device and then reused.
+    /// [`Self::rows`] as a tensor, built once per layout and device and then reused by
+    /// every thread (a training step's shards run on several).
     fn row_tensor(&self, device: &Device) -> Tensor<1, Int> {
-        thread_local! {
-            static CACHE: RefCell<HashMap<(Windows, String), Tensor<1, Int>>> =
-                RefCell::new(HashMap::new());
-        }
+        type Cache = Mutex<HashMap<(Windows, String), Tensor<1, Int>>>;
+        static CACHE: OnceLock<Cache> = OnceLock::new();
         let key = (*self, format!("{device:?}"));
-        CACHE.with(|cache| {
-            cache
-                .borrow_mut()
-                .entry(key)
-                .or_insert_with(|| {
-                    let rows = self.rows();
-                    let n = rows.len();
-                    Tensor::from_data(TensorData::new(rows, [n]), device)
-                })
-                .clone()
-        })
+        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+        let mut cache = cache
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        cache
+            .entry(key)
+            .or_insert_with(|| {
+                let rows = self.rows();
+                let n = rows.len();
+                Tensor::from_data(TensorData::new(rows, [n]), device)
+            })
+            .clone()
     }
 
     /// The windows of `x` as `[B·H_out·W_out, kh·kw·C]`, in the weight's own `(i, j, c)`

@@ -16,6 +16,7 @@ pub mod methods;
 pub mod mlp;
 pub mod normalizer;
 pub mod obs_encoder;
+pub mod parallel;
 pub mod policy;
 pub mod preprocess;
 pub mod profile;

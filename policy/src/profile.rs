@@ -10,6 +10,12 @@ use serde::{Deserialize, Serialize};
 use crate::diffusion::{NoiseScheduler, NoiseSchedulerConfig, SchedulerError};
 use crate::train::{EmaConfig, LrDecay, OptimizerSettings};
 
+/// `train.shards` of a profile that does not set it (written before the setting existed):
+/// one shard, the whole batch in one pass.
+const fn default_shards() -> usize {
+    1
+}
+
 /// The built-in `paper` profile (diffusion_policy / paper sizes).
 pub const PAPER_TOML: &str = include_str!("../profiles/paper.toml");
 /// The built-in `cpu` profile (about an hour of training on 2 cores).
@@ -150,6 +156,11 @@ pub struct MappingProfile {
 pub struct TrainProfile {
     /// Batch size.
     pub batch_size: usize,
+    /// Shards a batch is cut into for a data-parallel step (at most this many threads
+    /// work one step). Part of the recipe: the result is the same for any thread count,
+    /// but another shard count rounds differently.
+    #[serde(default = "default_shards")]
+    pub shards: usize,
     /// AdamW settings.
     pub optimizer: OptimizerSettings,
     /// Linear warm-up steps of the learning-rate schedule.
@@ -341,6 +352,15 @@ impl Profile {
         if t.batch_size == 0 {
             return bad("train.batch_size", "must be at least 1".into());
         }
+        if t.shards == 0 || t.shards > t.batch_size {
+            return bad(
+                "train.shards",
+                format!(
+                    "{} is not in 1..={} (the batch size)",
+                    t.shards, t.batch_size
+                ),
+            );
+        }
         if t.checkpoint_every == 0 || t.checkpoint_keep == 0 {
             return bad(
                 "train.checkpoint_every",
@@ -458,6 +478,17 @@ mod tests {
             .expect_err("too long")
             .to_string();
         assert!(msg.contains("horizon.n_action_steps"), "{msg}");
+        for (shards, what) in [("shards = 0", "0 is not"), ("shards = 65", "65 is not")] {
+            let bad = CPU_TOML.replace("shards = 2", shards);
+            let msg = Profile::from_toml_str(&bad, "s.toml")
+                .expect_err("bad shard count")
+                .to_string();
+            assert!(msg.contains("train.shards") && msg.contains(what), "{msg}");
+        }
+        // a profile written before the setting existed trains as one shard
+        let old = CPU_TOML.replace("shards = 2\n", "");
+        let p = Profile::from_toml_str(&old, "old.toml").expect("older profile");
+        assert_eq!(p.train.shards, 1);
         let err = Profile::load("/nonexistent/p.toml").expect_err("no file");
         assert!(err.to_string().contains("/nonexistent/p.toml"), "{err}");
     }

@@ -65,6 +65,21 @@ impl SplitMix64 {
         out
     }
 
+    /// A tensor of independent standard normal samples drawn on the host
+    /// ([`Self::standard_normal`]), so the noise of a training shard depends on its own
+    /// seed only and not on a device generator that parallel shards would share.
+    ///
+    /// # Shapes
+    /// → `dims`.
+    pub fn normal_tensor<const D: usize>(
+        &mut self,
+        dims: [usize; D],
+        device: &burn::tensor::Device,
+    ) -> burn::tensor::Tensor<D> {
+        let values = self.standard_normal(dims.iter().product());
+        burn::tensor::Tensor::from_data(burn::tensor::TensorData::new(values, dims), device)
+    }
+
     /// Fisher–Yates shuffle of `items`.
     pub fn shuffle<T>(&mut self, items: &mut [T]) {
         for i in (1..items.len()).rev() {

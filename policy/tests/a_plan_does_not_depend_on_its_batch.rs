@@ -1,6 +1,6 @@
 //! Regression test: a row's plan from `act_batch` is bitwise the same whatever batch it is
-//! in and wherever it sits (its noise comes from its own `PlanSeed`, and every row runs as
-//! its own pass), and a row whose observation is poisoned fails alone, naming its row.
+//! in, wherever it sits and however many threads plan the batch (its noise comes from its
+//! own `PlanSeed`, and every row runs as its own pass), and a row whose observation is poisoned fails alone, naming its row.
 //! Before, all rows drew their noise from one device RNG, so an episode's plans depended
 //! on which other episodes were replanning with it.
 //!
@@ -115,6 +115,20 @@ fn check(method: Method, digit: bool) {
         assert_eq!(alone.predicted_latents, batch[i].predicted_latents);
         assert_eq!(alone.predicted_tactile, batch[i].predicted_tactile);
         assert_eq!(alone.predicted_digit360, batch[i].predicted_digit360);
+    }
+    // on 2 and 3 threads (rows spread over them, poisoned row included): the same plans
+    for threads in [2, 3] {
+        p.set_threads(threads);
+        let parallel = p.act_batch(&refs, &seeds, options);
+        for (i, plan) in parallel.into_iter().enumerate() {
+            let plan = plan.expect("plans");
+            assert_eq!(
+                plan.targets, batch[i].targets,
+                "{method:?} {threads} threads row {i}"
+            );
+            assert_eq!(plan.predicted_tactile, batch[i].predicted_tactile);
+            assert_eq!(plan.predicted_digit360, batch[i].predicted_digit360);
+        }
     }
     let rev: Vec<&ObservationHistory> = refs.iter().rev().copied().collect();
     let rev_seeds: Vec<PlanSeed> = seeds.iter().rev().copied().collect();

@@ -6,6 +6,7 @@
 
 use burn::optim::{AdamWConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData};
+use cgp_policy::train::SplitMix64;
 use cgp_policy::vae::{ArrayVae, ArrayVaeConfig};
 
 const TAXELS: usize = 748;
@@ -55,7 +56,7 @@ fn array_vae_overfits_eight_contact_patterns() {
     let mut optim = AdamWConfig::new().with_weight_decay(1e-6).init();
     let steps = 120;
     for step in 0..steps {
-        let loss = vae.loss(x.clone());
+        let loss = vae.loss(x.clone(), &mut SplitMix64::new(step));
         if step % 20 == 0 {
             let v: Vec<f32> = loss.recon.clone().into_data().try_to_vec().expect("f32");
             eprintln!("step {step}: recon {:.5}", v[0]);

@@ -12,6 +12,8 @@
 //! depends only on its history and its seed (episode seed, replanning index), so an
 //! episode's outcome depends neither on W, nor on the batch, nor on the other episodes:
 //! the records are committed in job order and are byte-identical for any W or sharding.
+//! The rows of one `act_batch` are planned on `policy_threads` threads, each row alone, so
+//! that setting changes nothing in the records either.
 
 mod merge;
 pub mod metrics;
@@ -83,6 +85,9 @@ pub struct EvalConfig {
     pub workers: usize,
     /// Environments per worker.
     pub envs_per_worker: usize,
+    /// Threads that plan the rows of one `act_batch` (the rollout workers wait for their
+    /// plans meanwhile). Any value gives the same plans.
+    pub policy_threads: usize,
     /// Trace the first K jobs for a recording.
     pub record: usize,
     /// The policy's device.
@@ -208,12 +213,14 @@ impl Prepared {
     /// A checkpoint that does not load, named.
     pub fn load_policy(&self, c: usize) -> anyhow::Result<TrainedPolicy> {
         let method = Method::from_name(&self.file.identity.method)?;
-        Ok(TrainedPolicy::load_checkpoint(
+        let mut policy = TrainedPolicy::load_checkpoint(
             &self.config.run_dir,
             &self.checkpoint_dirs[c],
             Some((method, &self.file.identity.profile)),
             &self.config.device,
-        )?)
+        )?;
+        policy.set_threads(self.config.policy_threads);
+        Ok(policy)
     }
 }
 

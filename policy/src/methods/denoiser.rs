@@ -22,6 +22,7 @@ use crate::digit_attention::{
     small_digit360_encoder,
 };
 use crate::obs_encoder::{ObsEncoder, ObsEncoderConfig, ObsEncoderError, ObsInput};
+use crate::rng::SplitMix64;
 use crate::tactile_encoder::{TactileEncoder, TactileEncoderConfig};
 use crate::unet::{ConditionalUnet1d, ConditionalUnet1dConfig};
 
@@ -203,7 +204,8 @@ impl Denoiser {
         })?)
     }
 
-    /// The DDPM ε-prediction loss on clean trajectories `y0` at diffusion steps `t`.
+    /// The DDPM ε-prediction loss on clean trajectories `y0` at diffusion steps `t`, with
+    /// ε drawn from the host generator `noise`.
     ///
     /// # Shapes
     /// - `y0`: `[batch, T, width]`, `t`: `batch` steps → scalar loss `[1]`.
@@ -216,6 +218,7 @@ impl Denoiser {
         y0: Tensor<3>,
         t: &[usize],
         scheduler: &NoiseScheduler,
+        noise: &mut SplitMix64,
     ) -> Result<Tensor<1>, DenoiserError> {
         let dims = y0.dims();
         if dims[1] != self.horizon || dims[2] != self.width || t.len() != dims[0] {
@@ -227,7 +230,7 @@ impl Denoiser {
         }
         let device = y0.device();
         let cond = self.condition(obs)?;
-        let eps = Tensor::<3>::random(dims, Distribution::Normal(0.0, 1.0), &device);
+        let eps = noise.normal_tensor(dims, &device);
         let noisy = scheduler.add_noise(y0, eps.clone(), t)?;
         let steps: Vec<f32> = t.iter().map(|&v| v as f32).collect();
         let pred = self.unet.forward(

@@ -83,7 +83,13 @@ fn every_method_samples_and_scores_trajectories_of_its_width() {
                 .expect("sample");
             assert_eq!(y.dims(), [B, 16, net.width()], "{method:?} digit={digit}");
             let loss = net
-                .loss(obs(&device, state_dim, tactile), y, &[3, 90], &scheduler)
+                .loss(
+                    obs(&device, state_dim, tactile),
+                    y,
+                    &[3, 90],
+                    &scheduler,
+                    &mut crate::rng::SplitMix64::new(3),
+                )
                 .expect("loss");
             let v: f32 = loss.into_scalar();
             assert!(v.is_finite() && v > 0.0, "{method:?}: loss {v}");

@@ -67,6 +67,23 @@ pub struct BatchArray {
 }
 
 impl BatchArray {
+    /// Rows `range` of the batch (the first axis).
+    fn rows(&self, range: std::ops::Range<usize>) -> BatchArray {
+        let per_row: usize = self.shape.iter().skip(1).product();
+        let values = range.start * per_row..range.end * per_row;
+        let mut shape = self.shape.clone();
+        if let Some(b) = shape.first_mut() {
+            *b = range.len();
+        }
+        BatchArray {
+            shape,
+            data: match &self.data {
+                Column::F32(v) => Column::F32(v[values].to_vec()),
+                Column::U8(v) => Column::U8(v[values].to_vec()),
+            },
+        }
+    }
+
     /// The values as an f32 tensor of rank `D` (`u8` values become 0..=255, unscaled).
     ///
     /// # Errors
@@ -99,6 +116,37 @@ pub struct Batch {
 }
 
 impl Batch {
+    /// The batch cut into `shards` contiguous runs of rows, in order: the first
+    /// `len % shards` runs get one row more than the others, and a run is never empty (with
+    /// fewer rows than shards, there are as many runs as rows). This is the fixed split of
+    /// a data-parallel training step, so its result does not depend on how many threads
+    /// work the shards.
+    #[must_use]
+    pub fn split(&self, shards: usize) -> Vec<Batch> {
+        let n = self.len();
+        let k = shards.clamp(1, n.max(1));
+        if k == 1 {
+            return vec![self.clone()];
+        }
+        let (base, extra) = (n / k, n % k);
+        let mut start = 0;
+        (0..k)
+            .map(|i| {
+                let rows = base + usize::from(i < extra);
+                let range = start..start + rows;
+                start += rows;
+                Batch {
+                    windows: self.windows[range.clone()].to_vec(),
+                    arrays: self
+                        .arrays
+                        .iter()
+                        .map(|(key, a)| (key.clone(), a.rows(range.clone())))
+                        .collect(),
+                }
+            })
+            .collect()
+    }
+
     /// Number of windows.
     #[must_use]
     pub fn len(&self) -> usize {

@@ -5,9 +5,10 @@
 //!
 //! Bit-exact resume rests on three things saved in every checkpoint: the weights and burn's
 //! optimizer state (with the parameters' ids), the loader position (epoch orders depend
-//! only on `(seed, epoch)`), and per-step seeding: the trainer calls
-//! `device.seed(rng::derive_seed(seed, step))` before drawing the noise of `step`, so no
-//! backend RNG state has to be saved.
+//! only on `(seed, epoch)`), and per-step seeding: every random draw of a step (crops,
+//! diffusion steps, noise) comes from a host generator seeded by the step and the shard
+//! ([`shard::Draw`]), so no RNG state has to be saved and the result does not depend on the
+//! number of threads ([`shard`]).
 
 pub mod derived;
 pub mod ema;
@@ -18,6 +19,7 @@ pub mod run;
 mod run_cgp;
 pub mod sampler;
 pub mod schedule;
+pub mod shard;
 pub mod stage;
 
 pub use crate::checkpoint::{
@@ -27,9 +29,10 @@ pub use crate::rng::{SplitMix64, derive_seed};
 pub use ema::{Ema, EmaConfig, EmaMismatch};
 pub use loader::{Batch, BatchArray, BatchLoader, LoaderState, SamplerConfig, SequenceSampler};
 pub use log::{LogError, LossLog, LossRecord, check_finite};
-pub use run::{StageSummary, TrainOptions, TrainSummary, train};
+pub use run::{DenoiserLoss, StageSummary, TrainOptions, TrainSummary, train};
 pub use sampler::{
     Column, ReplayArray, ReplayData, SampleIndex, SamplerError, create_indices, val_mask,
 };
 pub use schedule::{LrDecay, OptimizerSettings, WarmupSchedule};
+pub use shard::{Draw, Sharding, StepGrads, step_grads};
 pub use stage::{Event, TrainError};

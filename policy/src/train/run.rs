@@ -24,6 +24,7 @@ use super::ema::Ema;
 use super::loader::{Batch, BatchLoader, SamplerConfig, SequenceSampler};
 use super::prepare::{self, ImagePipeline, Normalizers, RawObs, RawTactile, TACTILE};
 use super::sampler::{Column, ReplayData};
+use super::shard::{Draw, Sharding};
 use super::stage::{Event, StageContext, StagePlan, StageResume, TrainError};
 use crate::checkpoint::CheckpointManager;
 use crate::checkpoint::{Checkpoint, CheckpointMeta};
@@ -32,7 +33,7 @@ use crate::methods::Method;
 use crate::methods::build::{DataSpec, MethodModel, RunConfig};
 use crate::methods::denoiser::{Denoiser, DenoiserConfig, ObsBatch};
 use crate::profile::Profile;
-use crate::rng::{SplitMix64, derive_seed};
+use crate::rng::derive_seed;
 use crate::run_info::{DATASET_JSON, DatasetOrigin};
 
 /// What to train, from what, into where.
@@ -50,6 +51,9 @@ pub struct TrainOptions {
     pub resume: bool,
     /// The device (plain; autodiff is added for training).
     pub device: Device,
+    /// Threads that work a step's shards (`train.shards`). A machine setting: the run's
+    /// results are the same for every value.
+    pub threads: usize,
 }
 
 /// Loss summary of one stage, read back from its log.
@@ -83,6 +87,8 @@ const CROP_STREAM: u64 = 0xC409_0000_0000_0001;
 const TIMESTEP_STREAM: u64 = 0x7153_0000_0000_0002;
 const INIT_STREAM: u64 = 0x1417_0000_0000_0003;
 const LOADER_STREAM: u64 = 0x10AD_0000_0000_0004;
+/// The stream of the diffusion noise ε and of the VAE's reparameterisation noise.
+pub(crate) const NOISE_STREAM: u64 = 0x4015_0000_0000_0005;
 
 fn io(path: &Path, source: std::io::Error) -> TrainError {
     TrainError::Io {
@@ -173,6 +179,10 @@ pub fn train(
         warmup_steps: t.warmup_steps,
         lr_decay: t.lr_schedule,
         checkpoint_every: t.checkpoint_every,
+        sharding: Sharding {
+            shards: t.shards,
+            threads: options.threads,
+        },
         run_dir: options.out.clone(),
         progress,
         elapsed_secs: 0.0,
@@ -407,6 +417,69 @@ pub(crate) type Frozen<'f> = dyn Fn(
     ) -> Result<crate::checkpoint::CheckpointWriter, crate::checkpoint::CheckpointError>
     + 'f;
 
+/// The diffusion stage's loss of one shard: the observation windows cropped and encoded,
+/// the diffusion steps drawn per row, and the ε-prediction loss on `traj_key`. Every
+/// draw comes from [`Draw::rng`] (streams `CROP_STREAM`, `TIMESTEP_STREAM`,
+/// `NOISE_STREAM`).
+pub struct DenoiserLoss<'a> {
+    spec: &'a DataSpec,
+    seed: u64,
+    traj_key: &'a str,
+    device: Device,
+    schedule: NoiseScheduler,
+    pipeline: ImagePipeline,
+    timesteps: usize,
+}
+
+impl<'a> DenoiserLoss<'a> {
+    /// The loss of `run`'s denoiser over `traj_key`, with run seed `seed`.
+    ///
+    /// # Errors
+    /// [`TrainError::Model`] for a profile whose noise schedule is invalid.
+    pub fn new(
+        run: &RunConfig,
+        spec: &'a DataSpec,
+        seed: u64,
+        traj_key: &'a str,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        Ok(Self {
+            spec,
+            seed,
+            traj_key,
+            device: device.clone(),
+            schedule: scheduler(&run.profile)?,
+            pipeline: ImagePipeline::of_run(run),
+            timesteps: run.profile.diffusion.train_timesteps,
+        })
+    }
+
+    /// The mean loss over `batch` (a shard) with the draws of `draw`.
+    ///
+    /// # Errors
+    /// [`TrainError`] naming a missing key or a batch that does not fit the model.
+    pub fn loss(&self, m: &Denoiser, batch: &Batch, draw: Draw) -> Result<Tensor<1>, TrainError> {
+        let obs: ObsBatch = {
+            let raw = raw_obs(batch, self.spec)?;
+            let mut crop = draw.rng(self.seed ^ CROP_STREAM);
+            self.pipeline
+                .obs_batch(&raw, self.spec, Some(&mut crop), &self.device)?
+        };
+        let traj = batch.get(self.traj_key)?;
+        let y0: Tensor<3> = traj.to_tensor(&self.device)?;
+        let mut rng = draw.rng(self.seed ^ TIMESTEP_STREAM);
+        let t: Vec<usize> = (0..traj.shape[0])
+            .map(|_| rng.below(self.timesteps))
+            .collect();
+        let mut noise = draw.rng(self.seed ^ NOISE_STREAM);
+        m.loss(obs, y0, &t, &self.schedule, &mut noise)
+            .map_err(|e| TrainError::Model {
+                stage: "diffusion",
+                reason: e.to_string(),
+            })
+    }
+}
+
 /// The diffusion stage: the denoiser over the trajectory `traj_key` of `data`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn train_denoiser(
@@ -460,22 +533,8 @@ pub(crate) fn train_denoiser(
         &obs_sampler(common.run, common.spec),
         plan,
     )?;
-    let schedule = scheduler(&common.run.profile)?;
-    let pipeline = ImagePipeline::of_run(common.run);
-    let (seed, device, spec) = (ctx.seed, ctx.device.clone(), common.spec);
-    let j = common.run.profile.diffusion.train_timesteps;
-    let mut loss_fn = |m: &Denoiser, batch: &Batch, global: u64| -> Result<Tensor<1>, TrainError> {
-        let obs: ObsBatch = {
-            let raw = raw_obs(batch, spec)?;
-            let mut crop = SplitMix64::new(derive_seed(seed ^ CROP_STREAM, global));
-            pipeline.obs_batch(&raw, spec, Some(&mut crop), &device)?
-        };
-        let traj = batch.get(traj_key)?;
-        let y0: Tensor<3> = traj.to_tensor(&device)?;
-        let mut rng = SplitMix64::new(derive_seed(seed ^ TIMESTEP_STREAM, global));
-        let t: Vec<usize> = (0..traj.shape[0]).map(|_| rng.below(j)).collect();
-        m.loss(obs, y0, &t, &schedule).map_err(model_err)
-    };
+    let loss = DenoiserLoss::new(common.run, common.spec, ctx.seed, traj_key, &ctx.device)?;
+    let loss_fn = |m: &Denoiser, batch: &Batch, draw: Draw| loss.loss(m, batch, draw);
     let norms = common.norms;
     let save =
         |w: crate::checkpoint::CheckpointWriter, m: &Denoiser, ema: Option<&Ema<Denoiser>>| {
@@ -494,7 +553,7 @@ pub(crate) fn train_denoiser(
         resume,
         |m| Some(Ema::new(m, ema_config)),
         &mut loader,
-        &mut loss_fn,
+        &loss_fn,
         &save,
     )?;
     ema.map(|e| e.model).ok_or(TrainError::Model {

@@ -13,14 +13,17 @@ use super::derived::{self, PairSource};
 use super::loader::Batch;
 use super::prepare::{self, Normalizers, STATE, TACTILE, TARGET};
 use super::run::{
-    Common, Position, frame_sampler, loader, position, resume_state, seeded_init, train_denoiser,
+    Common, NOISE_STREAM, Position, frame_sampler, loader, position, resume_state, seeded_init,
+    train_denoiser,
 };
 use super::sampler::{Column, ReplayArray, ReplayData};
+use super::shard::Draw;
 use super::stage::{StageContext, StagePlan, StageResume, TrainError, run_stage};
 use crate::checkpoint::{Checkpoint, CheckpointWriter};
 use crate::mapping::Mapping;
 use crate::methods::build::{DataSpec, RunConfig, TactileSpec};
 use crate::methods::cgp::{CgpConfig, TactileVae};
+use crate::rng::SplitMix64;
 
 fn f32_copy(data: &ReplayData, key: &str) -> Result<Vec<f32>, TrainError> {
     match &data.array(key)?.data {
@@ -171,17 +174,22 @@ fn init_vae(config: &CgpConfig, device: &Device) -> Result<TactileVae, TrainErro
     }
 }
 
-fn vae_loss(m: &TactileVae, batch: &Batch, device: &Device) -> Result<Tensor<1>, TrainError> {
+fn vae_loss(
+    m: &TactileVae,
+    batch: &Batch,
+    device: &Device,
+    noise: &mut SplitMix64,
+) -> Result<Tensor<1>, TrainError> {
     let a = batch.get(TACTILE)?;
     let b = a.shape[0];
     match (m, &a.data, a.shape.as_slice()) {
         (TactileVae::Array(v), Column::F32(_), &[_, _, n, c]) => {
             let x: Tensor<4> = a.to_tensor(device)?;
-            Ok(v.loss(x.reshape([b, n, c])).total)
+            Ok(v.loss(x.reshape([b, n, c]), noise).total)
         }
         (TactileVae::Image(v), Column::U8(bytes), &[_, _, sensors, s, _, 3]) => {
             let x = prepare::digit_frames(bytes, b, sensors, s, device)?;
-            Ok(v.loss(x).total)
+            Ok(v.loss(x, noise).total)
         }
         _ => Err(TrainError::Model {
             stage: "vae",
@@ -206,7 +214,10 @@ fn train_vae(
     };
     let mut loader = loader(ctx, run, only(data, TACTILE)?, &frame_sampler(run), plan)?;
     let device = ctx.device.clone();
-    let mut loss_fn = |m: &TactileVae, batch: &Batch, _: u64| vae_loss(m, batch, &device);
+    let seed = ctx.seed;
+    let loss_fn = |m: &TactileVae, batch: &Batch, draw: Draw| {
+        vae_loss(m, batch, &device, &mut draw.rng(seed ^ NOISE_STREAM))
+    };
     let save = |w: CheckpointWriter, m: &TactileVae, _: Option<&super::ema::Ema<TactileVae>>| {
         w.module("vae", m)?.json("normalizers", norms)
     };
@@ -217,7 +228,7 @@ fn train_vae(
         resume,
         |_| None,
         &mut loader,
-        &mut loss_fn,
+        &loss_fn,
         &save,
     )?;
     Ok(vae)
@@ -269,7 +280,7 @@ fn train_mapping(
     };
     let mut loader = loader(ctx, run, pairs, &frame_sampler(run), plan)?;
     let device = ctx.device.clone();
-    let mut loss_fn = |m: &Mapping, batch: &Batch, _: u64| mapping_loss(m, batch, &device);
+    let loss_fn = |m: &Mapping, batch: &Batch, _: Draw| mapping_loss(m, batch, &device);
     let save = |w: CheckpointWriter, m: &Mapping, _: Option<&super::ema::Ema<Mapping>>| {
         w.module("vae", vae)?
             .module("mapping", m)?
@@ -282,7 +293,7 @@ fn train_mapping(
         resume,
         |_| None,
         &mut loader,
-        &mut loss_fn,
+        &loss_fn,
         &save,
     )?;
     Ok(mapping)

@@ -2,9 +2,9 @@
 //! stages of every method.
 //!
 //! Per step `s` (global over the stages of a run): `device.seed(derive_seed(seed, s))`,
-//! the next batch, the stage's loss, a finiteness check **before** the update (a NaN loss
-//! stops the run with the step number and leaves the last good checkpoint as it was),
-//! backward, AdamW at the cosine-with-warm-up rate, the EMA update where there is one, a
+//! the next batch, the stage's loss and gradients over the batch's shards
+//! ([`super::shard`]), a finiteness check **before** the update (a NaN loss stops the run
+//! with the step number and leaves the last good checkpoint as it was), AdamW at the cosine-with-warm-up rate, the EMA update where there is one, a
 //! JSONL line, and every `checkpoint_every` steps (and at the end of the stage) an atomic
 //! checkpoint with the stage's module, optimizer, loader position and EMA.
 
@@ -12,13 +12,14 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Tensor};
 
 use super::ema::Ema;
 use super::loader::{Batch, BatchLoader, LoaderState};
 use super::log::LossLog;
 use super::schedule::{LrDecay, OptimizerSettings, WarmupSchedule};
+use super::shard::{Draw, Sharding, step_grads};
 use crate::checkpoint::CheckpointManager;
 use crate::checkpoint::{CheckpointError, CheckpointMeta, CheckpointWriter, TrainState};
 use crate::rng::derive_seed;
@@ -159,6 +160,8 @@ pub struct StageContext<'a> {
     pub lr_decay: LrDecay,
     /// Checkpoint period.
     pub checkpoint_every: u64,
+    /// Shards per batch and the threads that work them.
+    pub sharding: Sharding,
     /// The run folder (loss logs go here).
     pub run_dir: PathBuf,
     /// Progress sink.
@@ -167,39 +170,27 @@ pub struct StageContext<'a> {
     pub elapsed_secs: f64,
 }
 
-/// The loss of one batch: `(model, batch, global step) → scalar loss`.
-pub type LossFn<'f, M> = dyn FnMut(&M, &Batch, u64) -> Result<Tensor<1>, TrainError> + 'f;
+/// The mean loss of one shard of a batch: `(model, shard, its draws) → scalar loss`. It is
+/// called from the shards' threads, so it must draw its randomness from [`Draw::rng`], never
+/// from the device's generator.
+pub type LossFn<'f, M> = dyn Fn(&M, &Batch, Draw) -> Result<Tensor<1>, TrainError> + Sync + 'f;
 /// Adds the stage's parts (and the earlier stages' frozen ones) to a checkpoint.
 pub type SaveFn<'f, M> =
     dyn Fn(CheckpointWriter, &M, Option<&Ema<M>>) -> Result<CheckpointWriter, CheckpointError> + 'f;
-
-fn scalar(loss: &Tensor<1>, stage: &'static str) -> Result<f64, TrainError> {
-    loss.clone()
-        .into_data()
-        .convert::<f32>()
-        .try_to_vec::<f32>()
-        .ok()
-        .and_then(|v| v.first().copied())
-        .map(f64::from)
-        .ok_or(TrainError::Model {
-            stage,
-            reason: "the loss is not a scalar".into(),
-        })
-}
 
 /// Runs (or resumes) a stage and returns the trained module and its EMA.
 ///
 /// # Errors
 /// [`TrainError`]: a diverged loss names the step and the last good checkpoint.
 #[allow(clippy::too_many_arguments)]
-pub fn run_stage<M: Module>(
+pub fn run_stage<M: Module + Send>(
     ctx: &mut StageContext<'_>,
     plan: StagePlan,
     mut model: M,
     resume: Option<StageResume<M>>,
     new_ema: impl FnOnce(&M) -> Option<Ema<M>>,
     loader: &mut BatchLoader,
-    loss_fn: &mut LossFn<'_, M>,
+    loss_fn: &LossFn<'_, M>,
     save: &SaveFn<'_, M>,
 ) -> Result<(M, Option<Ema<M>>), TrainError> {
     let log_path = ctx.run_dir.join(format!("loss_{}.jsonl", plan.name));
@@ -232,8 +223,16 @@ pub fn run_stage<M: Module>(
         let global = plan.offset + local;
         ctx.device.seed(derive_seed(ctx.seed, global));
         let batch = loader.next_batch()?;
-        let loss = loss_fn(&model, &batch, global)?;
-        let value = scalar(&loss, plan.name)?;
+        let step = step_grads(
+            &model,
+            &batch,
+            global,
+            ctx.sharding,
+            &ctx.device,
+            loss_fn,
+            plan.name,
+        )?;
+        let value = step.loss;
         if !value.is_finite() {
             return Err(TrainError::Diverged {
                 stage: plan.name,
@@ -242,9 +241,8 @@ pub fn run_stage<M: Module>(
                 last_good: ctx.manager.latest()?,
             });
         }
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
         let lr = schedule.lr(local);
-        model = optim.step(lr, model, grads);
+        model = optim.step(lr, model, step.grads);
         if let Some(e) = ema.as_mut() {
             e.update(&model).map_err(|e| TrainError::Model {
                 stage: plan.name,

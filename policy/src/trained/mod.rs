@@ -38,6 +38,7 @@ use crate::methods::build::{MethodModel, RunConfig, TactileSpec};
 use crate::methods::cgp::Cgp;
 use crate::methods::denoiser::Denoiser;
 use crate::normalizer::MinMaxNormalizer;
+use crate::parallel::map_indexed;
 use crate::policy::{Decode, Plan, PlanOptions, PlanSeed, Policy, PolicyError};
 use crate::preprocess::{ImagePipeline, Normalizers};
 
@@ -91,6 +92,7 @@ pub struct TrainedPolicy {
     checkpoint: PathBuf,
     seed: u64,
     calls: u64,
+    threads: usize,
 }
 
 /// Reads a run folder's `config.json`.
@@ -219,6 +221,7 @@ impl TrainedPolicy {
             device: device.clone(),
             checkpoint,
             calls: 0,
+            threads: 1,
         })
     }
 
@@ -274,6 +277,12 @@ impl TrainedPolicy {
     pub fn reseed(&mut self, seed: u64) {
         self.seed = seed;
         self.calls = 0;
+    }
+
+    /// Plans the rows of an `act_batch` on up to `threads` threads (default 1). Each row is
+    /// planned on its own, so the plans are the same for every value.
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.max(1);
     }
 
     /// The normalisers the policy was trained with.
@@ -343,14 +352,21 @@ impl Policy for TrainedPolicy {
                 .map(|(row, _)| Err(in_row(PolicyError::Other(msg.clone()), row)))
                 .collect();
         }
-        histories
+        let rows: Vec<(&ObservationHistory, PlanSeed)> = histories
             .iter()
-            .zip(seeds)
-            .enumerate()
-            .map(|(row, (history, seed))| {
-                self.plan_one(history, *seed, options)
-                    .map_err(|e| in_row(e, row))
-            })
-            .collect()
+            .copied()
+            .zip(seeds.iter().copied())
+            .collect();
+        let this = &*self;
+        map_indexed(rows, self.threads, |row, (history, seed)| {
+            this.plan_one(history, seed, options)
+                .map_err(|e| in_row(e, row))
+        })
+        .unwrap_or_else(|e| {
+            let msg = e.to_string();
+            (0..histories.len())
+                .map(|row| Err(in_row(PolicyError::Other(msg.clone()), row)))
+                .collect()
+        })
     }
 }

@@ -26,6 +26,7 @@ use crate::mlp::Activation;
 use crate::resnet1d::{
     ModelError, ResNet1d, ResNet1dConfig, ResidualBlock1d, ResidualBlock1dConfig, check_groups,
 };
+use crate::rng::SplitMix64;
 
 /// Sizes and the KL weight of an [`ArrayVae`].
 #[derive(Config, Debug)]
@@ -215,15 +216,14 @@ impl ArrayVae {
         x.narrow(2, offset, self.num_taxels).swap_dims(1, 2)
     }
 
-    /// Encodes, samples a latent by reparameterisation (burn's device generator) and
-    /// decodes it.
+    /// Encodes, samples a latent by reparameterisation (ε from `noise`) and decodes it.
     ///
     /// # Shapes
     /// - `x`: `[batch, num_taxels, force_dim]` → recon `[batch, num_taxels, force_dim]`,
     ///   mu and logvar `[batch, M]`.
-    pub fn forward(&self, x: Tensor<3>) -> VaeOutput<3> {
+    pub fn forward(&self, x: Tensor<3>, noise: &mut SplitMix64) -> VaeOutput<3> {
         let (mu, logvar) = self.encode(x);
-        let h = reparameterize(mu.clone(), logvar.clone());
+        let h = reparameterize(mu.clone(), logvar.clone(), noise);
         VaeOutput {
             recon: self.decode(h),
             mu,
@@ -236,8 +236,8 @@ impl ArrayVae {
     ///
     /// # Shapes
     /// - `x`: `[batch, num_taxels, force_dim]`.
-    pub fn loss(&self, x: Tensor<3>) -> VaeLoss {
-        let out = self.forward(x.clone());
+    pub fn loss(&self, x: Tensor<3>, noise: &mut SplitMix64) -> VaeLoss {
+        let out = self.forward(x.clone(), noise);
         vae_loss(out.recon, x, out.mu, out.logvar, self.kl_weight)
     }
 
@@ -288,7 +288,7 @@ mod tests {
         assert_eq!(config.base_length(), 47);
         let vae = config.init(&device);
         let x = Tensor::<3>::random([3, 748, 3], Distribution::Normal(0.0, 1.0), &device);
-        let out = vae.forward(x.clone());
+        let out = vae.forward(x.clone(), &mut SplitMix64::new(1));
         assert_eq!(out.recon.dims(), [3, 748, 3]);
         assert_eq!(out.mu.dims(), [3, 32]);
         assert_eq!(out.logvar.dims(), [3, 32]);
@@ -297,7 +297,7 @@ mod tests {
             vae.decode(Tensor::<2>::zeros([5, 32], &device)).dims(),
             [5, 748, 3]
         );
-        let loss = vae.loss(x);
+        let loss = vae.loss(x, &mut SplitMix64::new(1));
         let total: Vec<f32> = loss.total.into_data().try_to_vec().expect("f32");
         assert!(total.len() == 1 && total[0].is_finite());
         assert!(vae.check_input([1, 748, 3]).is_ok());
@@ -312,7 +312,7 @@ mod tests {
             let vae = config.init(&device);
             let x = Tensor::<3>::zeros([2, taxels, 3], &device);
             assert_eq!(
-                vae.forward(x).recon.dims(),
+                vae.forward(x, &mut SplitMix64::new(1)).recon.dims(),
                 [2, taxels, 3],
                 "{taxels} taxels"
             );

@@ -24,6 +24,7 @@ use super::VaeOutput;
 use super::loss::{VaeLoss, reparameterize, vae_loss};
 use crate::mlp::Activation;
 use crate::resnet1d::{ModelError, check_groups};
+use crate::rng::SplitMix64;
 
 /// Converts interleaved u8 images `[batch, sensors, size, size, 3]` to floats in [-1, 1].
 ///
@@ -314,14 +315,14 @@ impl ImageVae {
             .reshape([batch, s, size, size, 3])
     }
 
-    /// Encodes, samples by reparameterisation and decodes.
+    /// Encodes, samples by reparameterisation (ε from `noise`) and decodes.
     ///
     /// # Shapes
     /// - `x`: `[batch, sensors, size, size, 3]` → recon of the same shape, mu and logvar
     ///   `[batch, sensors · latent_per_sensor]`.
-    pub fn forward(&self, x: Tensor<5>) -> VaeOutput<5> {
+    pub fn forward(&self, x: Tensor<5>, noise: &mut SplitMix64) -> VaeOutput<5> {
         let (mu, logvar) = self.encode(x);
-        let h = reparameterize(mu.clone(), logvar.clone());
+        let h = reparameterize(mu.clone(), logvar.clone(), noise);
         VaeOutput {
             recon: self.decode(h),
             mu,
@@ -334,8 +335,8 @@ impl ImageVae {
     ///
     /// # Shapes
     /// - `x`: `[batch, sensors, size, size, 3]`.
-    pub fn loss(&self, x: Tensor<5>) -> VaeLoss {
-        let out = self.forward(x.clone());
+    pub fn loss(&self, x: Tensor<5>, noise: &mut SplitMix64) -> VaeLoss {
+        let out = self.forward(x.clone(), noise);
         vae_loss(out.recon, x, out.mu, out.logvar, self.kl_weight)
     }
 
@@ -383,7 +384,7 @@ mod tests {
         let vae = config.init(&device);
         assert_eq!(vae.latent_dim(), 80);
         let x = Tensor::<5>::random([2, 4, 72, 72, 3], Distribution::Uniform(-1.0, 1.0), &device);
-        let out = vae.forward(x.clone());
+        let out = vae.forward(x.clone(), &mut SplitMix64::new(1));
         assert_eq!(out.recon.dims(), [2, 4, 72, 72, 3]);
         assert_eq!(out.mu.dims(), [2, 80]);
         assert_eq!(out.logvar.dims(), [2, 80]);
@@ -391,7 +392,12 @@ mod tests {
             vae.decode(vae.encode_mean(x.clone())).dims(),
             [2, 4, 72, 72, 3]
         );
-        let total: Vec<f32> = vae.loss(x).total.into_data().try_to_vec().expect("f32");
+        let total: Vec<f32> = vae
+            .loss(x, &mut SplitMix64::new(1))
+            .total
+            .into_data()
+            .try_to_vec()
+            .expect("f32");
         assert!(total[0].is_finite());
         assert!(vae.check_input([1, 4, 72, 72, 3]).is_ok());
         assert!(vae.check_input([1, 3, 72, 72, 3]).is_err());

@@ -8,7 +8,9 @@
 //! is the mean squared error over every element (the paper: "recon MSE"), so the KL
 //! weights of the paper's table (1e-5, 1e-4, 5e-5) are small relative to it.
 
-use burn::tensor::{Distribution, Tensor};
+use burn::tensor::Tensor;
+
+use crate::rng::SplitMix64;
 
 /// Lower clamp of the log-variance (latent diffusion: -30).
 pub const LOGVAR_MIN: f64 = -30.0;
@@ -58,14 +60,14 @@ pub fn vae_loss<const D: usize>(
     }
 }
 
-/// Draws h = mu + exp(½ logvar) · ε with ε ~ N(0, I) from the device's generator
-/// (seed it with `device.seed(s)` for reproducible draws).
+/// Draws h = mu + exp(½ logvar) · ε with ε ~ N(0, I) from the host generator `noise`, so a
+/// draw depends on that generator's seed only (see [`crate::train::shard`]).
 ///
 /// # Shapes
 /// - `mu`, `logvar`: `[batch, latent]` → `[batch, latent]`.
-pub fn reparameterize(mu: Tensor<2>, logvar: Tensor<2>) -> Tensor<2> {
+pub fn reparameterize(mu: Tensor<2>, logvar: Tensor<2>, noise: &mut SplitMix64) -> Tensor<2> {
     let std = logvar.clamp(LOGVAR_MIN, LOGVAR_MAX).mul_scalar(0.5).exp();
-    let eps = Tensor::<2>::random(mu.dims(), Distribution::Normal(0.0, 1.0), &mu.device());
+    let eps = noise.normal_tensor(mu.dims(), &mu.device());
     mu + std * eps
 }
 
@@ -110,13 +112,11 @@ mod tests {
         let device = default_device();
         let mu = Tensor::<2>::ones([2000, 4], &device).mul_scalar(3.0);
         let logvar = Tensor::<2>::ones([2000, 4], &device).mul_scalar(4f32.ln()); // σ = 2
-        device.seed(5);
-        let a: Vec<f32> = reparameterize(mu.clone(), logvar.clone())
+        let a: Vec<f32> = reparameterize(mu.clone(), logvar.clone(), &mut SplitMix64::new(5))
             .into_data()
             .try_to_vec()
             .expect("f32");
-        device.seed(5);
-        let b: Vec<f32> = reparameterize(mu, logvar)
+        let b: Vec<f32> = reparameterize(mu, logvar, &mut SplitMix64::new(5))
             .into_data()
             .try_to_vec()
             .expect("f32");
