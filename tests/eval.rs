@@ -94,7 +94,7 @@ fn records(dir: &Path) -> Vec<EvalRecord> {
 }
 
 #[test]
-fn evals_are_byte_identical_for_any_worker_count_batch_and_shard_split() {
+fn evals_are_byte_identical_for_any_worker_count_batch_thread_count_and_shard_split() {
     let r = runs();
     let dir = common::scratch("eval", "determinism");
     for (name, run) in [("cgp", &r.cgp), ("dp-vt", &r.dp_vt)] {
@@ -109,14 +109,22 @@ fn evals_are_byte_identical_for_any_worker_count_batch_and_shard_split() {
                 "1",
                 "--envs-per-worker",
                 "1",
+                "--threads",
+                "1",
             ],
         );
         assert!(ok, "{text}");
         let want = read(&single.join("episodes.jsonl"));
         assert_eq!(records(&single).len(), 4);
         for (label, extra) in [
-            ("w2e2", vec!["--workers", "2", "--envs-per-worker", "2"]),
-            ("w1e3", vec!["--workers", "1", "--envs-per-worker", "3"]),
+            (
+                "w2e2t2",
+                vec!["--workers", "2", "--envs-per-worker", "2", "--threads", "2"],
+            ),
+            (
+                "w1e3t3",
+                vec!["--workers", "1", "--envs-per-worker", "3", "--threads", "3"],
+            ),
         ] {
             let out = dir.join(format!("{name}-{label}"));
             let mut args = vec!["--episodes", "4"];
@@ -428,6 +436,7 @@ fn bad_input_is_refused_by_name() {
     );
     refused(&r.cgp, &["--shard", "2/2"], "--shard 2/2");
     refused(&r.cgp, &["--episodes", "0"], "--episodes");
+    refused(&r.cgp, &["--threads", "0"], "--threads 0");
     refused(&r.cgp, &["--last", "9"], "--last 9");
     // a checkpoint of another method
     let other = r.dp_vt.join("checkpoints").join("step_000000040");

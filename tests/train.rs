@@ -457,8 +457,11 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
+/// The straight run trains on 1 thread and every resumed one on 2 (the tiny profile keeps
+/// the cpu profile's 2 shards), so this also holds the thread-count contract: the logs and
+/// weights are bit-identical for any `--threads`.
 #[test]
-fn resume_continues_bit_exactly_in_every_stage() {
+fn resume_continues_bit_exactly_in_every_stage_on_any_thread_count() {
     let dir = scratch("resume");
     let profile = tiny_profile(&dir, |t| {
         t.replace("vae_steps = 150", "vae_steps = 30")
@@ -467,8 +470,14 @@ fn resume_continues_bit_exactly_in_every_stage() {
             .replace("checkpoint_every = 100", "checkpoint_every = 20")
             .replace("checkpoint_keep = 3", "checkpoint_keep = 10")
     });
+    assert!(
+        std::fs::read_to_string(&profile)
+            .expect("profile")
+            .contains("shards = 2"),
+        "the tiny profile should train in 2 shards"
+    );
     let straight = dir.join("straight");
-    let (ok, text) = train("cgp", &straight, &profile, &[]);
+    let (ok, text) = train("cgp", &straight, &profile, &["--threads", "1"]);
     assert!(ok, "{text}");
     // Interrupted after step 20 (VAE), 40 (mapping) and 80 (diffusion): drop what came
     // after, resume, and the logs and final weights must match the straight run.
@@ -488,7 +497,7 @@ fn resume_continues_bit_exactly_in_every_stage() {
                 std::fs::remove_dir_all(&path).expect("removed");
             }
         }
-        let (ok, text) = train("cgp", &resumed, &profile, &["--resume"]);
+        let (ok, text) = train("cgp", &resumed, &profile, &["--resume", "--threads", "2"]);
         assert!(ok, "{text}");
         for stage in ["vae", "mapping", "diffusion"] {
             let a = log::read(straight.join(format!("loss_{stage}.jsonl"))).expect("log");
