@@ -1,7 +1,9 @@
 //! `cgp bench policy`: per method and profile, the latency of one replanning (observation
-//! encoding, 8 DDIM steps, and for CGP the decoding and mapping) at batch 1 and batch 8,
-//! the time of one training step at the profile's batch size (64), and the peak memory;
-//! then the CGP / DP latency ratios.
+//! encoding, 8 DDIM steps, and for CGP the decoding and mapping) at batch 1 and batch 8
+//! (one true batch on one thread), 8 rows planned as the evaluator's `act_batch` plans
+//! them (each row alone, on `--threads` threads), the time of one real training step at
+//! the profile's batch size (64) over its `train.shards` on `--threads` threads, and the
+//! peak memory; then the CGP / DP latency ratios.
 //!
 //! Networks are freshly initialised (latency does not depend on the weights) for the
 //! DG-5F robot (state 27, target 29, 748 × 3 taxels) with the profile's camera size. Each
@@ -18,6 +20,7 @@ use cgp_policy::backend::device_by_name;
 use cgp_policy::methods::Method;
 use cgp_policy::methods::build::{DataSpec, RunConfig, TactileSpec};
 use cgp_policy::methods::denoiser::Denoiser;
+use cgp_policy::parallel::map_indexed;
 use cgp_policy::policy::{PlanOptions, PlanSeed};
 use cgp_policy::preprocess::{RawObs, RawTactile};
 use cgp_policy::profile::Profile;
@@ -73,6 +76,13 @@ pub struct PolicyBench {
     params: usize,
     latency_b1_ms: f64,
     latency_b8_ms: f64,
+    /// Batch 8 as the evaluator plans it: each row its own batch-1 pass (bitwise
+    /// independent of the batch), the rows on `threads` threads.
+    #[serde(default)]
+    rows_b8_ms: f64,
+    /// The threads of `rows_b8_ms` and of the training step.
+    #[serde(default)]
+    threads: usize,
     denoise_b1_ms: f64,
     train_batch: usize,
     train_step_ms: Option<f64>,
@@ -161,6 +171,37 @@ fn latency(
         denoise.push(timing.denoise_secs * 1e3);
     }
     Ok((median(&mut total), median(&mut denoise)))
+}
+
+/// The median wall time of planning `rows` (batch-1 observations) as `act_batch` does:
+/// each row alone, the rows on `threads` threads.
+fn rows_latency(
+    policy: &TrainedPolicy,
+    rows: &[RawObs<'static>],
+    threads: usize,
+    repeats: usize,
+) -> anyhow::Result<f64> {
+    let options = PlanOptions::default();
+    let plan_all = || -> anyhow::Result<()> {
+        let jobs: Vec<&RawObs<'static>> = rows.iter().collect();
+        let plans = map_indexed(jobs, threads, |i, raw| {
+            let seed = PlanSeed {
+                episode_seed: i as u64,
+                replan: 0,
+            };
+            policy.plan_raw(raw, &[seed], options).map(|_| ())
+        })?;
+        plans.into_iter().collect::<Result<(), _>>()?;
+        Ok(())
+    };
+    plan_all()?; // warm-up
+    let mut times = Vec::with_capacity(repeats.max(1));
+    for _ in 0..repeats.max(1) {
+        let start = Instant::now();
+        plan_all()?;
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok(median(&mut times))
 }
 
 /// A synthetic training batch with the loader's keys and shapes: `n_obs` frames of images,
@@ -282,6 +323,8 @@ fn measure(
     let b8 = raw_obs(&spec, 8, frames, 2);
     let (latency_b1_ms, denoise_b1_ms) = latency(&mut policy, &b1, args.repeats)?;
     let (latency_b8_ms, _) = latency(&mut policy, &b8, args.repeats.div_ceil(2))?;
+    let rows: Vec<RawObs<'static>> = (0..8).map(|i| raw_obs(&spec, 1, frames, 20 + i)).collect();
+    let rows_b8_ms = rows_latency(&policy, &rows, threads, args.repeats.div_ceil(2))?;
     let mut latency_by_batch_ms = Vec::with_capacity(args.batches.len());
     for &batch in &args.batches {
         let raw = raw_obs(&spec, batch, frames, 4 + batch as u64);
@@ -296,6 +339,8 @@ fn measure(
         params,
         latency_b1_ms,
         latency_b8_ms,
+        rows_b8_ms,
+        threads,
         denoise_b1_ms,
         train_batch,
         train_step_ms,
@@ -380,21 +425,23 @@ pub fn run(args: &PolicyBenchArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     println!(
-        "| profile | method | params | replan b1 ms | DDIM b1 ms | replan b8 ms | train step ms (batch) | peak RSS MiB |"
+        "| profile | method | params | replan b1 ms | DDIM b1 ms | replan b8 ms | 8 rows ms (threads) | train step ms (batch) | peak RSS MiB |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for r in &rows {
         let train = r
             .train_step_ms
             .map_or_else(|| "—".to_owned(), |t| format!("{t:.0} ({})", r.train_batch));
         println!(
-            "| {} | {} | {:.2} M | {:.1} | {:.1} | {:.1} | {} | {:.0} |",
+            "| {} | {} | {:.2} M | {:.1} | {:.1} | {:.1} | {:.1} ({}) | {} | {:.0} |",
             r.profile,
             r.method,
             r.params as f64 / 1e6,
             r.latency_b1_ms,
             r.denoise_b1_ms,
             r.latency_b8_ms,
+            r.rows_b8_ms,
+            r.threads,
             train,
             r.peak_rss_mib
         );

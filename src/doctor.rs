@@ -99,12 +99,14 @@ fn check_burn() -> Check {
 }
 
 fn check_threads() -> Check {
-    let threads = rayon::current_num_threads();
     let cores = std::thread::available_parallelism().map_or(0, usize::from);
+    let outcome = crate::threads::resolve(None).map(|threads| {
+        format!(
+            "{threads} threads by default for train, eval and bench policy ({cores} cores available; --threads N to change)"
+        )
+    });
     Check {
-        name: "rayon",
-        outcome: Ok(format!(
-            "{threads} threads ({cores} cores available; set RAYON_NUM_THREADS to change)"
-        )),
+        name: "threads",
+        outcome: outcome.map_err(|e| e.to_string()),
     }
 }
