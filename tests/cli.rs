@@ -38,10 +38,31 @@ fn doctor_reports_mujoco_rendering_burn_and_threads() {
 }
 
 #[test]
-fn rayon_thread_count_follows_the_environment() {
-    let (output, stdout, _) = run(cgp(&["doctor"]).env("RAYON_NUM_THREADS", "3"));
+fn the_default_thread_count_follows_cgp_threads_and_a_bad_value_is_named() {
+    let (output, stdout, _) = run(cgp(&["doctor"]).env("CGP_THREADS", "3"));
     assert!(output.status.success());
-    assert!(stdout.contains("3 threads"), "{stdout}");
+    assert!(stdout.contains("3 threads by default"), "{stdout}");
+    let (output, stdout, stderr) = run(cgp(&["doctor"]).env("CGP_THREADS", "many"));
+    assert!(!output.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("CGP_THREADS=\"many\""),
+        "{stdout}\n{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    // --threads overrides it, and --threads 0 is refused by value
+    let (output, _, stderr) = run(&mut cgp(&[
+        "train",
+        "--method",
+        "dp-vm",
+        "--data",
+        "/nonexistent",
+        "--out",
+        "/tmp/x",
+        "--threads",
+        "0",
+    ]));
+    assert!(!output.status.success());
+    assert!(stderr.contains("--threads 0"), "{stderr}");
 }
 
 #[test]
