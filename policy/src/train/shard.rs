@@ -85,12 +85,13 @@ pub struct Sharding {
     pub threads: usize,
 }
 
-/// One shard's weighted loss value and gradients.
+/// One shard's weighted loss value and gradients; `weight` n_k / B is `None` for a
+/// single shard (the whole batch, whose loss stays as it is, without a ×1 node).
 fn one_shard<M: Module>(
     replica: &M,
     part: &Batch,
     draw: Draw,
-    weight: f64,
+    weight: Option<f64>,
     loss_fn: &LossFn<'_, M>,
     stage: &'static str,
 ) -> Result<(f64, Option<GradientsParams>), TrainError> {
@@ -99,14 +100,12 @@ fn one_shard<M: Module>(
     if !value.is_finite() {
         return Ok((value, None));
     }
-    // A single shard keeps the loss as it is (no ×1 node).
-    let loss = if weight == 1.0 {
-        loss
-    } else {
-        loss.mul_scalar(weight)
+    let (value, loss) = match weight {
+        Some(w) => (w * value, loss.mul_scalar(w)),
+        None => (value, loss),
     };
     let grads = GradientsParams::from_grads(loss.backward(), replica);
-    Ok((weight * value, Some(grads)))
+    Ok((value, Some(grads)))
 }
 
 /// The loss and gradients of `batch` at `step`, data-parallel as the module doc says.
@@ -131,11 +130,7 @@ pub fn step_grads<M: Module + Send>(
         parts.iter().map(|_| model.clone().fork(device)).collect()
     };
     let results = map_indexed(replicas, sharding.threads, |k, replica| {
-        let weight = if parts.len() == 1 {
-            1.0
-        } else {
-            parts[k].len() as f64 / rows
-        };
+        let weight = (parts.len() > 1).then(|| parts[k].len() as f64 / rows);
         one_shard(
             &replica,
             &parts[k],

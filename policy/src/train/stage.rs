@@ -1,10 +1,11 @@
 //! One training stage: the optimisation loop shared by the VAE, mapping and diffusion
 //! stages of every method.
 //!
-//! Per step `s` (global over the stages of a run): `device.seed(derive_seed(seed, s))`,
-//! the next batch, the stage's loss and gradients over the batch's shards
-//! ([`super::shard`]), a finiteness check **before** the update (a NaN loss stops the run
-//! with the step number and leaves the last good checkpoint as it was), AdamW at the cosine-with-warm-up rate, the EMA update where there is one, a
+//! Per step `s` (global over the stages of a run): the next batch, the stage's loss and
+//! gradients over the batch's shards ([`super::shard`], every random draw seeded by the
+//! step and the shard), a finiteness check **before** the update (a NaN loss stops the run
+//! with the step number and leaves the last good checkpoint as it was), AdamW at the
+//! cosine-with-warm-up rate, the EMA update where there is one, a
 //! JSONL line, and every `checkpoint_every` steps (and at the end of the stage) an atomic
 //! checkpoint with the stage's module, optimizer, loader position and EMA.
 
@@ -22,7 +23,6 @@ use super::schedule::{LrDecay, OptimizerSettings, WarmupSchedule};
 use super::shard::{Draw, Sharding, step_grads};
 use crate::checkpoint::CheckpointManager;
 use crate::checkpoint::{CheckpointError, CheckpointMeta, CheckpointWriter, TrainState};
-use crate::rng::derive_seed;
 
 /// What can stop training, named.
 #[derive(Debug, thiserror::Error)]
@@ -221,7 +221,6 @@ pub fn run_stage<M: Module + Send>(
     let mut clock = Instant::now();
     for local in done..plan.steps {
         let global = plan.offset + local;
-        ctx.device.seed(derive_seed(ctx.seed, global));
         let batch = loader.next_batch()?;
         let step = step_grads(
             &model,
