@@ -10,7 +10,6 @@
 //! dataset, checks it was collected with the same task, seed and camera size, and
 //! continues after the last committed attempt.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -101,6 +100,11 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<ExitCode> {
     };
     let start_attempt = sink.next_attempt();
     if sink.num_episodes() >= episodes {
+        // a run killed after its last demo's commit but before its report
+        if !sink.report_is_current() {
+            let report = sink.committed_report();
+            sink.finish(&report)?;
+        }
         println!(
             "{}: already holds {} episodes (asked for {episodes}); nothing to do",
             args.out.display(),
@@ -172,11 +176,7 @@ fn drive(
     max_attempts: u64,
     bar: &ProgressBar,
 ) -> anyhow::Result<CollectReport> {
-    let mut report = CollectReport {
-        attempts: start_attempt,
-        successes: sink.num_episodes() as u64,
-        failure_kinds: BTreeMap::new(),
-    };
+    let mut report = sink.committed_report();
     pool::run::<anyhow::Result<EpisodeRecord>, ()>(
         workers,
         (start_attempt..max_attempts).collect(),
@@ -207,6 +207,8 @@ fn commit(
     if record.outcome.success {
         sink.append(attempt, &record)?;
         report.successes += 1;
+        // the running report, so a resumed collection continues its counts
+        sink.finish(report)?;
         if quiet {
             println!(
                 "demo {} from attempt {attempt} ({} steps)",

@@ -103,15 +103,21 @@ fn layout_json(layout: &cgp_env::spaces::Layout) -> Value {
     )
 }
 
-/// Attempt statistics of a collection (over the attempts up to the last commit).
-#[derive(Debug, Clone, Default, serde::Serialize)]
+/// The root attribute that holds the [`CollectReport`].
+pub const COLLECTION_ATTR: &str = "collection";
+
+/// Attempt statistics of a collection (over the attempts up to the last commit). It is
+/// rewritten after every committed demo, so a resumed collection continues the counts of
+/// the processes before it (only the failures judged between a demo's commit and its
+/// report, a window of one file write, are lost to a kill).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CollectReport {
     /// Attempts run from the start of the collection (all processes), up to and
     /// including the one that gave the last demo.
     pub attempts: u64,
     /// Successful attempts, i.e. demos.
     pub successes: u64,
-    /// Failure kinds of the attempts this process judged (sorted by kind).
+    /// Failure kinds of the attempts judged up to the last demo (sorted by kind).
     pub failure_kinds: BTreeMap<String, u64>,
 }
 
@@ -131,6 +137,7 @@ impl CollectReport {
 pub struct Sink {
     writer: DatasetWriter,
     next_attempt: u64,
+    report: Option<CollectReport>,
 }
 
 impl Sink {
@@ -150,46 +157,81 @@ impl Sink {
         Ok(Self {
             writer,
             next_attempt: 0,
+            report: None,
         })
     }
 
     /// Reopens `path` to continue its collection, which must have the same task, seed,
-    /// camera size and schema.
+    /// camera size and schema. A missing or empty `path` starts a fresh collection, so a
+    /// requeued job can always pass `--resume`.
+    ///
+    /// The writer opens first: it rolls back the rows a killed run appended past the
+    /// committed `episode_ends`, which a reader refuses as corrupt.
     ///
     /// # Errors
-    /// A missing, corrupt or mismatching dataset, named.
+    /// A corrupt or mismatching dataset, or a non-empty folder that is not one, named.
     pub fn resume(path: &Path, meta: &CollectMeta) -> anyhow::Result<Self> {
-        let existing =
-            Dataset::open(path).with_context(|| format!("--resume: opening {}", path.display()))?;
-        let attrs = existing.attrs();
-        for key in ["task", "seed", "camera", "robot"] {
-            let (found, want) = (attrs.get(key), meta.attrs.get(key));
-            if found != want {
-                bail!(
-                    "--resume: {} was collected with {key} = {}, this run has {key} = {}",
-                    path.display(),
-                    found.map_or("nothing".to_owned(), ToString::to_string),
-                    want.map_or("nothing".to_owned(), ToString::to_string)
-                );
+        let empty = std::fs::read_dir(path).map(|mut d| d.next().is_none());
+        match empty {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Self::create(path, meta),
+            Ok(true) => {
+                std::fs::remove_dir(path)
+                    .with_context(|| format!("--resume: replacing the empty {}", path.display()))?;
+                return Self::create(path, meta);
+            }
+            _ => {}
+        }
+        let writer = DatasetWriter::resume(path, &meta.schema);
+        let existing = Dataset::open(path);
+        if let Ok(existing) = &existing {
+            let attrs = existing.attrs();
+            for key in ["task", "seed", "camera", "robot"] {
+                let (found, want) = (attrs.get(key), meta.attrs.get(key));
+                if found != want {
+                    bail!(
+                        "--resume: {} was collected with {key} = {}, this run has {key} = {}",
+                        path.display(),
+                        found.map_or("nothing".to_owned(), ToString::to_string),
+                        want.map_or("nothing".to_owned(), ToString::to_string)
+                    );
+                }
             }
         }
+        let writer = writer.with_context(|| format!("--resume: reopening {}", path.display()))?;
+        let existing = existing.with_context(|| format!("--resume: opening {}", path.display()))?;
         let attempts = existing.read_meta(cgp_data::ATTEMPT_INDEX)?;
         let next_attempt = attempts
             .as_i64()
             .and_then(|a| a.last().copied())
             .map_or(0, |a| a.unsigned_abs() + 1);
-        drop(existing);
-        let writer = DatasetWriter::resume(path, &meta.schema)
-            .with_context(|| format!("--resume: reopening {}", path.display()))?;
+        let report = existing
+            .attrs()
+            .get(COLLECTION_ATTR)
+            .and_then(|v| serde_json::from_value(v.clone()).ok());
         Ok(Self {
             writer,
             next_attempt,
+            report,
         })
     }
 
     /// Committed episodes.
     pub fn num_episodes(&self) -> usize {
         self.writer.num_episodes()
+    }
+
+    /// The statistics of the committed demos: the stored report, brought up to the
+    /// committed episodes and attempts (its failure counts are kept).
+    pub fn committed_report(&self) -> CollectReport {
+        let mut report = self.report.clone().unwrap_or_default();
+        report.successes = self.num_episodes() as u64;
+        report.attempts = self.next_attempt;
+        report
+    }
+
+    /// Whether the stored report already describes the committed demos.
+    pub fn report_is_current(&self) -> bool {
+        self.report.as_ref() == Some(&self.committed_report())
     }
 
     /// The first attempt index this process must run.
@@ -219,8 +261,9 @@ impl Sink {
     /// An I/O failure.
     pub fn finish(&mut self, report: &CollectReport) -> anyhow::Result<()> {
         self.writer
-            .update_attrs("collection", serde_json::to_value(report)?)
+            .update_attrs(COLLECTION_ATTR, serde_json::to_value(report)?)
             .with_context(|| format!("writing attributes of {}", self.writer.path().display()))?;
+        self.report = Some(report.clone());
         Ok(())
     }
 }

@@ -4,6 +4,8 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 use cgp_data::Dataset;
 
@@ -168,6 +170,74 @@ fn a_resumed_collection_equals_an_uninterrupted_one() {
         "--quiet",
     ]);
     assert!(!ok && text.contains("task = \"egg\""), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A small seeded generator for the kill instants.
+fn lcg(state: &mut u64) -> u64 {
+    *state = state
+        .wrapping_mul(6_364_136_223_846_793_005)
+        .wrapping_add(1_442_695_040_888_963_407);
+    *state >> 33
+}
+
+/// `kill -9` of the real binary at seeded random instants, each followed by `--resume`
+/// (the first run of a trial passes `--resume` too, on a missing folder, as a requeued job
+/// would): after every trial the finished dataset is byte-identical to an uninterrupted
+/// one. A kill that lands after rows were appended but before `episode_ends` committed
+/// them used to make `--resume` refuse the dataset as corrupt.
+#[test]
+fn a_killed_collection_resumes_to_the_uninterrupted_dataset_byte_for_byte() {
+    let dir = scratch("kill");
+    let whole = dir.join("whole");
+    let started = Instant::now();
+    collect("box-flip", "4", &whole, "2", &["--seed", "5"]);
+    // kill instants scaled by the time a whole run takes here (under whatever load)
+    let whole_ms = started.elapsed().as_millis() as u64;
+    let want = files(&whole);
+    let mut state = 11u64;
+    let (mut kills, mut trial) = (0, 0);
+    while kills < 21 {
+        let out = dir.join(format!("trial{trial}"));
+        for _ in 0..3 {
+            let mut child = Command::new(env!("CARGO_BIN_EXE_cgp"))
+                .args([
+                    "collect",
+                    "--task",
+                    "box-flip",
+                    "--episodes",
+                    "4",
+                    "--seed",
+                    "5",
+                ])
+                .args(["--workers", "2", "--quiet", "--resume", "--out"])
+                .arg(&out)
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .expect("cgp runs");
+            std::thread::sleep(Duration::from_millis(lcg(&mut state) % whole_ms.max(1)));
+            if child.try_wait().expect("status").is_some() {
+                break;
+            }
+            child.kill().expect("killed"); // SIGKILL
+            child.wait().expect("reaped");
+            kills += 1;
+        }
+        let text = collect("box-flip", "4", &out, "2", &["--seed", "5", "--resume"]);
+        let got = files(&out);
+        let differ: Vec<&PathBuf> = want
+            .keys()
+            .chain(got.keys())
+            .filter(|k| want.get(*k) != got.get(*k))
+            .collect();
+        assert!(
+            differ.is_empty(),
+            "trial {trial} after {kills} kills: {differ:?} differ\n{text}"
+        );
+        let _ = std::fs::remove_dir_all(&out);
+        trial += 1;
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -18,6 +18,38 @@ use zarrs::storage::{
     WritableStorageTraits,
 };
 
+/// What marks a temporary file of [`AtomicFsStore`]: `.<name>.tmp-<pid>`.
+const TMP_MARKER: &str = ".tmp-";
+
+/// Removes the temporary files a killed writer left anywhere under `root` (a file whose
+/// name starts with `.` and holds [`TMP_MARKER`]) and returns how many there were. Only a
+/// writer that owns the dataset may call this: another process's write in flight would
+/// lose its temporary.
+///
+/// # Errors
+/// The first I/O error, from reading a directory or removing a file.
+pub fn remove_stale_temporaries(root: &Path) -> std::io::Result<usize> {
+    let mut removed = 0;
+    let mut stack = vec![root.to_owned()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir)? {
+            let entry = entry?;
+            let path = entry.path();
+            if entry.file_type()?.is_dir() {
+                stack.push(path);
+            } else if entry
+                .file_name()
+                .to_str()
+                .is_some_and(|n| n.starts_with('.') && n.contains(TMP_MARKER))
+            {
+                std::fs::remove_file(&path)?;
+                removed += 1;
+            }
+        }
+    }
+    Ok(removed)
+}
+
 /// Filesystem store with write-to-temp-then-rename `set` (see the module docs).
 #[derive(Debug)]
 pub struct AtomicFsStore {
@@ -50,7 +82,7 @@ impl AtomicFsStore {
             .file_name()
             .ok_or_else(|| std::io::Error::other("store key has no file name"))?;
         let tmp = dir.join(format!(
-            ".{}.tmp-{}",
+            ".{}{TMP_MARKER}{}",
             name.to_string_lossy(),
             std::process::id()
         ));
@@ -143,5 +175,35 @@ impl ListableStorageTraits for AtomicFsStore {
 
     fn size_prefix(&self, prefix: &StorePrefix) -> Result<u64, StorageError> {
         self.inner.size_prefix(prefix)
+    }
+}
+
+#[cfg(test)]
+mod temporaries {
+    use super::*;
+
+    #[test]
+    fn only_a_killed_writers_temporaries_are_removed() {
+        let root = std::env::temp_dir().join(format!("cgp-data-tmp-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let nested = root.join("data").join("c").join("0");
+        std::fs::create_dir_all(&nested).expect("dirs");
+        for name in [
+            ".0.tmp-123",
+            ".zarr.json.tmp-9",
+            "0",
+            "zarr.json",
+            "x.tmp-1",
+        ] {
+            std::fs::write(nested.join(name), b"x").expect("file");
+        }
+        assert_eq!(remove_stale_temporaries(&root).expect("walks"), 2);
+        let mut left: Vec<String> = std::fs::read_dir(&nested)
+            .expect("dir")
+            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["0", "x.tmp-1", "zarr.json"]);
+        let _ = std::fs::remove_dir_all(&root);
     }
 }

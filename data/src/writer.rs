@@ -90,6 +90,11 @@ impl DatasetWriter {
     pub fn resume(path: impl AsRef<Path>, schema: &DatasetSchema) -> Result<Self> {
         let path = path.as_ref().to_owned();
         schema.validate()?;
+        // a killed writer's half-written temporaries (never part of the dataset)
+        crate::store::remove_stale_temporaries(&path).map_err(|source| Error::Io {
+            path: path.clone(),
+            source,
+        })?;
         let store = layout::open_store(&path)?;
         let (_, stored) = layout::read_root(&path, &store)?;
         schema.check_matches(&stored)?;
