@@ -37,6 +37,29 @@ fn doctor_reports_mujoco_rendering_burn_and_threads() {
     assert!(stdout.contains("all checks passed"), "{stdout}");
 }
 
+/// `cgp … | head -1`: the reader is gone before the output is written. The process ends
+/// quietly (SIGPIPE's default action, status 141 in a shell), never with a panic.
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    for args in [&["tasks", "--json"][..], &["robots"][..]] {
+        let mut child = cgp(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("cgp runs");
+        drop(child.stdout.take()); // the reader goes away at once
+        let output = child.wait_with_output().expect("waits");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert!(
+            output.status.success() || output.status.signal() == Some(13),
+            "{args:?}: {:?} {stderr}",
+            output.status
+        );
+    }
+}
+
 #[test]
 fn the_default_thread_count_follows_cgp_threads_and_a_bad_value_is_named() {
     let (output, stdout, _) = run(cgp(&["doctor"]).env("CGP_THREADS", "3"));

@@ -54,6 +54,9 @@ pub enum ProfileError {
     /// No built-in profile of that name.
     #[error("no built-in profile {0:?} (built-in: paper, cpu)")]
     Unknown(String),
+    /// Neither a built-in profile nor an existing file.
+    #[error("profile {0:?} is neither a built-in profile (paper, cpu) nor a file")]
+    NotFound(String),
 }
 
 /// Horizons (paper Table of task specs: T = 16, T_o = 2, T_a = 8).
@@ -231,6 +234,9 @@ impl Profile {
     /// As [`Self::load`].
     pub fn by_name_or_path(name_or_path: &str) -> Result<Self, ProfileError> {
         match Self::builtin(name_or_path) {
+            Err(ProfileError::Unknown(_)) if !Path::new(name_or_path).exists() => {
+                Err(ProfileError::NotFound(name_or_path.to_owned()))
+            }
             Err(ProfileError::Unknown(_)) => Self::load(name_or_path),
             other => other,
         }
@@ -489,6 +495,13 @@ mod tests {
         let old = CPU_TOML.replace("shards = 2\n", "");
         let p = Profile::from_toml_str(&old, "old.toml").expect("older profile");
         assert_eq!(p.train.shards, 1);
+        let msg = Profile::by_name_or_path("bogus")
+            .expect_err("unknown")
+            .to_string();
+        assert!(
+            msg.contains("\"bogus\"") && msg.contains("paper, cpu"),
+            "{msg}"
+        );
         let err = Profile::load("/nonexistent/p.toml").expect_err("no file");
         assert!(err.to_string().contains("/nonexistent/p.toml"), "{err}");
     }

@@ -3,7 +3,19 @@
 
 fn main() -> std::process::ExitCode {
     keep_freed_memory();
+    die_quietly_on_a_closed_pipe();
     cgp::cli::main()
+}
+
+/// Rust ignores SIGPIPE, so `cgp sensors --json | head -1` would make `println!` panic on
+/// the broken pipe. With the default action the process ends quietly when its reader is
+/// gone, as Unix tools do (the shell reports status 141).
+fn die_quietly_on_a_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default action, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
 }
 
 /// glibc's malloc serves blocks above its mmap threshold (128 KiB to 32 MiB) with fresh

@@ -71,7 +71,7 @@ pub enum TrainError {
     },
     /// The run folder already holds a run and `--resume` was not given.
     #[error(
-        "{0}: already holds a training run (pass resume to continue it, or choose another folder)"
+        "{0}: already holds a training run (pass --resume to continue it, or choose another --out)"
     )]
     Exists(PathBuf),
     /// Writing the run folder failed.
