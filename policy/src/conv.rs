@@ -49,80 +49,145 @@ pub fn conv1d(conv: &Conv1d, x: Tensor<3>) -> Tensor<3> {
 /// - `x`: `[batch, channels_in, length]` → `[batch, channels_out, length_out]`, with
 ///   `length_out = (length − 1)·stride − 2·padding + kernel + padding_out`.
 pub fn conv_transpose1d(conv: &ConvTranspose1d, x: Tensor<3>) -> Tensor<3> {
-    let kernel = conv.kernel_size;
-    let (stride, padding, padding_out) = (conv.stride, conv.padding, conv.padding_out);
-    let length = x.dims()[2];
-    let length_out = length
-        .checked_sub(1)
-        .map(|l| l * stride + kernel + padding_out)
-        .and_then(|l| l.checked_sub(2 * padding))
-        .filter(|l| *l > 0);
-    let (Some(length_out), 1, 1, true, true) = (
-        length_out,
-        conv.dilation,
-        conv.groups,
-        padding < kernel,
-        stride > 0,
-    ) else {
+    let Some(plan) = TransposePlan::new(conv, x.dims()[2]) else {
         return conv.forward(x);
     };
     let bias = conv.bias.as_ref().map(|b| b.val());
-    if stride == 1 {
+    if plan.stride == 1 {
         // weight [C_in, C_out, K] → [C_out, C_in, K], flipped along K.
         let weight = conv.weight.val().swap_dims(0, 1).flip([2]);
-        let edge = kernel - 1 - padding;
-        return gemm_conv(x, weight, bias, 1, edge, edge + padding_out);
+        let edge = plan.kernel - 1 - conv.padding;
+        return gemm_conv(x, weight, bias, 1, edge, edge + conv.padding_out);
     }
     let [batch, _, _] = x.dims();
     let channels_out = conv.weight.dims()[1];
-    let (s, p) = (stride as isize, padding as isize);
-    // Per phase, its taps (offset d, tap k), d ascending.
-    let phases: Vec<Vec<(isize, usize)>> = (0..s)
-        .map(|r| {
-            let mut taps: Vec<(isize, usize)> = (0..kernel)
-                .filter(|&k| (r + p - k as isize).rem_euclid(s) == 0)
-                .map(|k| ((r + p - k as isize) / s, k))
-                .collect();
-            taps.sort_unstable();
-            taps
-        })
-        .collect();
-    let rows = length_out.div_ceil(stride);
-    let offsets = phases.iter().flatten().map(|(d, _)| *d);
-    let (d_min, d_max) = (
-        offsets.clone().min().unwrap_or(0),
-        offsets.max().unwrap_or(0),
-    );
-    let left = (-d_min).max(0) as usize;
-    let right = (rows as isize + d_max - length as isize).max(0) as usize;
     let device = x.device();
-    let padded = x.pad([(left, right)], PadMode::Constant(0.0));
-    let outputs: Vec<Tensor<4>> = phases
+    let padded = x.pad([(plan.left, plan.right)], PadMode::Constant(0.0));
+    let outputs: Vec<Tensor<4>> = plan
+        .phases
         .iter()
         .map(|taps| {
             let Some(&(first, _)) = taps.first() else {
                 // No tap lands on this phase: the bias alone.
-                let zeros = Tensor::<3>::zeros([batch, channels_out, rows], &device);
+                let zeros = Tensor::<3>::zeros([batch, channels_out, plan.rows], &device);
                 let out = match &bias {
                     Some(b) => zeros + b.clone().reshape([1, channels_out, 1]),
                     None => zeros,
                 };
                 return out.unsqueeze_dim(3);
             };
-            let ks: Vec<i64> = taps.iter().map(|(_, k)| *k as i64).collect();
-            let index = Tensor::<1, Int>::from_data(TensorData::new(ks, [taps.len()]), &device);
-            // [C_in, C_out, K] → this phase's taps → [C_out, C_in, n_taps].
-            let weight = conv.weight.val().select(2, index).swap_dims(0, 1);
-            let window =
-                padded
-                    .clone()
-                    .narrow(2, (first + left as isize) as usize, rows + taps.len() - 1);
-            gemm_conv(window, weight, bias.clone(), 1, 0, 0).unsqueeze_dim(3)
+            let window = padded.clone().narrow(
+                2,
+                (first + plan.left as isize) as usize,
+                plan.rows + taps.len() - 1,
+            );
+            gemm_conv(
+                window,
+                phase_weight(conv, taps, &device),
+                bias.clone(),
+                1,
+                0,
+                0,
+            )
+            .unsqueeze_dim(3)
         })
         .collect();
     Tensor::cat(outputs, 3)
-        .reshape([batch, channels_out, rows * stride])
-        .narrow(2, 0, length_out)
+        .reshape([batch, channels_out, plan.rows * plan.stride])
+        .narrow(2, 0, plan.length_out)
+}
+
+/// `conv.forward(x)` on a channels-last sequence: [`conv1d`] between two transposed
+/// views. The tensor fallback of the taxel networks' channels-last inference, which runs
+/// on the host ([`crate::seq_host`]) wherever it can.
+///
+/// # Shapes
+/// - `x`: `[batch, length, channels_in]` → `[batch, length_out, channels_out]`.
+pub fn conv1d_channels_last(conv: &Conv1d, x: Tensor<3>) -> Tensor<3> {
+    conv1d(conv, x.swap_dims(1, 2)).swap_dims(1, 2)
+}
+
+/// [`conv_transpose1d`] on a channels-last sequence (the tensor fallback, as
+/// [`conv1d_channels_last`]).
+///
+/// # Shapes
+/// - `x`: `[batch, length, channels_in]` → `[batch, length_out, channels_out]`.
+pub fn conv_transpose1d_channels_last(conv: &ConvTranspose1d, x: Tensor<3>) -> Tensor<3> {
+    conv_transpose1d(conv, x.swap_dims(1, 2)).swap_dims(1, 2)
+}
+
+/// The polyphase layout of a transposed convolution over an input of `length`, or `None`
+/// where [`conv_transpose1d`] falls back to burn's.
+pub(crate) struct TransposePlan {
+    pub(crate) kernel: usize,
+    pub(crate) stride: usize,
+    pub(crate) length_out: usize,
+    /// Per output phase, its taps (offset d, tap k), d ascending.
+    pub(crate) phases: Vec<Vec<(isize, usize)>>,
+    /// Output rows per phase.
+    pub(crate) rows: usize,
+    /// Zero padding of the input, left and right.
+    pub(crate) left: usize,
+    pub(crate) right: usize,
+}
+
+impl TransposePlan {
+    pub(crate) fn new(conv: &ConvTranspose1d, length: usize) -> Option<Self> {
+        let kernel = conv.kernel_size;
+        let (stride, padding, padding_out) = (conv.stride, conv.padding, conv.padding_out);
+        let length_out = length
+            .checked_sub(1)
+            .map(|l| l * stride + kernel + padding_out)
+            .and_then(|l| l.checked_sub(2 * padding))
+            .filter(|l| *l > 0);
+        let (Some(length_out), 1, 1, true, true) = (
+            length_out,
+            conv.dilation,
+            conv.groups,
+            padding < kernel,
+            stride > 0,
+        ) else {
+            return None;
+        };
+        let (s, p) = (stride as isize, padding as isize);
+        let phases: Vec<Vec<(isize, usize)>> = (0..s)
+            .map(|r| {
+                let mut taps: Vec<(isize, usize)> = (0..kernel)
+                    .filter(|&k| (r + p - k as isize).rem_euclid(s) == 0)
+                    .map(|k| ((r + p - k as isize) / s, k))
+                    .collect();
+                taps.sort_unstable();
+                taps
+            })
+            .collect();
+        let rows = length_out.div_ceil(stride);
+        let offsets = phases.iter().flatten().map(|(d, _)| *d);
+        let (d_min, d_max) = (
+            offsets.clone().min().unwrap_or(0),
+            offsets.max().unwrap_or(0),
+        );
+        Some(Self {
+            kernel,
+            stride,
+            length_out,
+            phases,
+            rows,
+            left: (-d_min).max(0) as usize,
+            right: (rows as isize + d_max - length as isize).max(0) as usize,
+        })
+    }
+}
+
+/// One phase's taps of a transposed convolution's weight, `[C_in, C_out, K]` →
+/// `[C_out, C_in, n_taps]`.
+fn phase_weight(
+    conv: &ConvTranspose1d,
+    taps: &[(isize, usize)],
+    device: &burn::tensor::Device,
+) -> Tensor<3> {
+    let ks: Vec<i64> = taps.iter().map(|(_, k)| *k as i64).collect();
+    let index = Tensor::<1, Int>::from_data(TensorData::new(ks, [taps.len()]), device);
+    conv.weight.val().select(2, index).swap_dims(0, 1)
 }
 
 /// Cross-correlation of `x` `[B, C_in, L]` with `weight` `[C_out, C_in, K]` at `stride`,
@@ -226,6 +291,93 @@ mod tests {
             assert_eq!(ours.dims(), theirs.dims());
             close(ours, theirs);
         }
+    }
+
+    #[test]
+    fn channels_last_convolutions_match_burn() {
+        let device = device();
+        // The ResNet1D's stem, strided block, 1×1 strided shortcut and stride-1 block on
+        // the 748-taxel lengths; the array VAE decoder's refinement and output convs.
+        for (cin, cout, k, s, p, l) in [
+            (3, 16, 7, 1, 3, 748),
+            (16, 32, 3, 2, 1, 187),
+            (16, 32, 1, 2, 0, 187),
+            (32, 32, 3, 1, 1, 94),
+            (64, 64, 1, 1, 0, 47),
+            (16, 3, 3, 1, 1, 752),
+        ] {
+            let conv = Conv1dConfig::new(cin, cout, k)
+                .with_stride(s)
+                .with_padding(PaddingConfig1d::Explicit(p, p))
+                .init(&device);
+            let x = random([2, cin, l], &device);
+            let ours = conv1d_channels_last(&conv, x.clone().swap_dims(1, 2)).swap_dims(1, 2);
+            let theirs = conv.forward(x);
+            assert_eq!(ours.dims(), theirs.dims(), "{cin}→{cout} k{k} s{s} L{l}");
+            close(ours, theirs);
+        }
+        // The decoder's upsampling at its sizes, and the odd cases of the channels-first
+        // test: a kernel the stride does not divide, output padding, a tap-less phase.
+        for (cin, cout, k, s, p, po, l) in [
+            (64, 64, 4, 2, 1, 0, 94),
+            (32, 16, 4, 2, 1, 0, 376),
+            (6, 5, 3, 1, 1, 0, 8),
+            (6, 5, 3, 2, 1, 1, 8),
+            (6, 5, 5, 2, 2, 0, 8),
+            (6, 5, 2, 3, 0, 1, 8),
+        ] {
+            let conv = ConvTranspose1dConfig::new([cin, cout], k)
+                .with_stride(s)
+                .with_padding(p)
+                .with_padding_out(po)
+                .init(&device);
+            let x = random([2, cin, l], &device);
+            let ours =
+                conv_transpose1d_channels_last(&conv, x.clone().swap_dims(1, 2)).swap_dims(1, 2);
+            let theirs = conv.forward(x);
+            assert_eq!(ours.dims(), theirs.dims(), "k{k} s{s} p{p} po{po}");
+            close(ours, theirs);
+        }
+    }
+
+    #[test]
+    fn channels_last_gradients_match_burn() {
+        let device = device().autodiff();
+        let conv = Conv1dConfig::new(4, 6, 3)
+            .with_stride(2)
+            .with_padding(PaddingConfig1d::Explicit(1, 1))
+            .init(&device);
+        let up = ConvTranspose1dConfig::new([6, 3], 4)
+            .with_stride(2)
+            .with_padding(1)
+            .init(&device);
+        let x = random([2, 4, 9], &device).require_grad();
+        let grads = |ours: bool| {
+            let y = if ours {
+                let h = conv1d_channels_last(&conv, x.clone().swap_dims(1, 2));
+                conv_transpose1d_channels_last(&up, h).swap_dims(1, 2)
+            } else {
+                up.forward(conv.forward(x.clone()))
+            };
+            let g = (y.clone() * y).sum().backward();
+            (
+                x.grad(&g).expect("x grad"),
+                conv.weight.grad(&g).expect("conv weight grad"),
+                up.weight.grad(&g).expect("up weight grad"),
+                up.bias
+                    .as_ref()
+                    .expect("bias")
+                    .grad(&g)
+                    .expect("up bias grad"),
+            )
+        };
+        let (ox, ow, ou, ob) = grads(true);
+        let (bx, bw, bu, bb) = grads(false);
+        close(ox, bx);
+        close(ow, bw);
+        close(ou, bu);
+        ob.into_data()
+            .assert_approx_eq::<f32>(&bb.into_data(), Tolerance::absolute(1e-4));
     }
 
     #[test]

@@ -76,8 +76,19 @@ pub fn group_norm_channels_last(norm: &GroupNorm, x: Tensor<4>) -> Tensor<4> {
     }
 }
 
+/// `norm.forward(x)` on a channels-last sequence (the taxels-first tactile arrays):
+/// [`group_norm_channels_last`] over a map of height `length` and width 1.
+///
+/// # Shapes
+/// - `x`: `[batch, length, channels]` → the same.
+pub fn group_norm_sequence_last(norm: &GroupNorm, x: Tensor<3>) -> Tensor<3> {
+    let [batch, length, channels] = x.dims();
+    group_norm_channels_last(norm, x.reshape([batch, length, 1, channels]))
+        .reshape([batch, length, channels])
+}
+
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use burn::module::Param;
     use burn::nn::GroupNormConfig;
     use burn::tensor::{Device, Distribution, Tolerance};
@@ -86,7 +97,7 @@ mod tests {
     use crate::conv2d::{to_channels_first, to_channels_last};
 
     /// A GroupNorm with random γ and β.
-    fn norm(groups: usize, channels: usize, device: &Device) -> GroupNorm {
+    pub(crate) fn norm(groups: usize, channels: usize, device: &Device) -> GroupNorm {
         let mut norm = GroupNormConfig::new(groups, channels).init(device);
         norm.gamma = Some(Param::from_tensor(Tensor::<1>::random(
             [channels],
@@ -171,6 +182,23 @@ mod tests {
                 &device,
             );
             assert_matches_burn(&norm, x, |x| group_norm(&norm, x));
+        }
+    }
+
+    #[test]
+    fn sequence_last_matches_burn_values_and_gradients() {
+        let device = Device::default().autodiff();
+        // The tactile ResNet1D's stem and last stage, the array VAE decoder's first stage.
+        for (groups, channels, length) in [(8, 16, 748), (8, 64, 94), (8, 64, 188)] {
+            let norm = norm(groups, channels, &device);
+            let x = Tensor::<3>::random(
+                [2, channels, length],
+                Distribution::Normal(0.7, 2.0),
+                &device,
+            );
+            assert_matches_burn(&norm, x, |x| {
+                group_norm_sequence_last(&norm, x.swap_dims(1, 2)).swap_dims(1, 2)
+            });
         }
     }
 }

@@ -17,11 +17,13 @@ use burn::config::Config;
 use burn::module::Module;
 use burn::nn::conv::{Conv1d, Conv1dConfig};
 use burn::nn::{GroupNorm, GroupNormConfig, Linear, LinearConfig, PaddingConfig1d};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Tensor, TensorData};
 
-use crate::conv::conv1d;
+use crate::conv::{conv1d, conv1d_channels_last};
 use crate::group_norm::group_norm;
 use crate::mlp::Activation;
+use crate::norm_act::{norm_act_host, norm_act_sequence_last};
+use crate::seq_host::{self, HostSeq};
 
 /// Bad model settings or inputs, naming the module and the bad value.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -156,6 +158,52 @@ impl ResidualBlock1d {
         };
         act.apply(h + skip)
     }
+
+    /// [`Self::forward_channels_last`] on the host ([`crate::seq_host`]); `None` where
+    /// it declines (then the tensor path runs).
+    pub(crate) fn forward_host(&self, x: &HostSeq) -> Option<HostSeq> {
+        let act = Some(self.activation);
+        let mut h = seq_host::conv1d(&self.conv1, x)?;
+        norm_act_host(&self.norm1, &mut h, None, act)?;
+        let skip = match &self.skip {
+            Some((conv, norm)) => {
+                let mut s = seq_host::conv1d(conv, x)?;
+                norm_act_host(norm, &mut s, None, None)?;
+                Some(s)
+            }
+            None => None,
+        };
+        let mut out = seq_host::conv1d(&self.conv2, &h)?;
+        norm_act_host(&self.norm2, &mut out, Some(skip.as_ref().unwrap_or(x)), act)?;
+        Some(out)
+    }
+
+    /// The same on a channels-last sequence (the inference path, see
+    /// [`crate::conv::conv1d_channels_last`]).
+    ///
+    /// # Shapes
+    /// - `x`: `[batch, length, channels_in]` → `[batch, ⌈length / stride⌉, channels_out]`.
+    pub fn forward_channels_last(&self, x: Tensor<3>) -> Tensor<3> {
+        let act = Some(self.activation);
+        let h = norm_act_sequence_last(
+            &self.norm1,
+            conv1d_channels_last(&self.conv1, x.clone()),
+            None,
+            act,
+        );
+        let skip = match &self.skip {
+            Some((conv, norm)) => {
+                norm_act_sequence_last(norm, conv1d_channels_last(conv, x), None, None)
+            }
+            None => x,
+        };
+        norm_act_sequence_last(
+            &self.norm2,
+            conv1d_channels_last(&self.conv2, h),
+            Some(skip),
+            act,
+        )
+    }
 }
 
 /// Sizes of a [`ResNet1d`].
@@ -262,8 +310,79 @@ impl ResNet1d {
     ///
     /// # Shapes
     /// - `x`: `[batch, taxels, in_channels]` (e.g. `[B, 748, 3]`) → `[batch, out_dim]`.
+    ///
+    /// Without a backward to record (inference: neither the input nor the weights tracked)
+    /// the array stays channels-last, as it comes, through every layer; with one
+    /// (training) it goes channels-first, whose backward measured faster. The two agree
+    /// to rounding (tested).
     pub fn forward(&self, x: Tensor<3>) -> Tensor<2> {
-        self.forward_channels_first(x.swap_dims(1, 2))
+        if x.is_tracked() || self.stem.weight.val().is_tracked() {
+            self.forward_channels_first(x.swap_dims(1, 2))
+        } else {
+            self.forward_channels_last(x)
+        }
+    }
+
+    /// The same on a channels-last (taxels-first) tensor, whatever its tracking.
+    ///
+    /// # Shapes
+    /// - `x`: `[batch, taxels, in_channels]` → `[batch, out_dim]`.
+    ///
+    /// Untracked, this runs on the host ([`crate::seq_host`]).
+    pub fn forward_channels_last(&self, x: Tensor<3>) -> Tensor<2> {
+        if !(x.is_tracked() || self.stem.weight.val().is_tracked())
+            && let Some(features) = self.forward_host(&x)
+        {
+            return features;
+        }
+        self.forward_channels_last_tensors(x)
+    }
+
+    /// [`Self::forward_channels_last`] on the host; `None` where it declines.
+    fn forward_host(&self, x: &Tensor<3>) -> Option<Tensor<2>> {
+        let input = HostSeq::from_tensor(x)?;
+        let mut h = seq_host::conv1d(&self.stem, &input)?;
+        norm_act_host(&self.stem_norm, &mut h, None, Some(self.activation))?;
+        for block in &self.blocks {
+            h = block.forward_host(&h)?;
+        }
+        // Global average pooling over the taxels, then the head.
+        let (batch, length, channels) = (h.batch, h.length, h.channels);
+        let mut pooled = vec![0.0f32; batch * channels];
+        for (b, out) in pooled.chunks_exact_mut(channels).enumerate() {
+            let mut sums = vec![0.0f64; channels];
+            for row in
+                h.data[b * length * channels..(b + 1) * length * channels].chunks_exact(channels)
+            {
+                for (s, v) in sums.iter_mut().zip(row) {
+                    *s += f64::from(*v);
+                }
+            }
+            for (o, s) in out.iter_mut().zip(&sums) {
+                *o = (s / length as f64) as f32;
+            }
+        }
+        let pooled =
+            Tensor::<2>::from_data(TensorData::new(pooled, [batch, channels]), &x.device());
+        Some(self.head.forward(pooled))
+    }
+
+    /// [`Self::forward_channels_last`] with tensor ops, whatever the tracking.
+    ///
+    /// # Shapes
+    /// - `x`: `[batch, taxels, in_channels]` → `[batch, out_dim]`.
+    pub fn forward_channels_last_tensors(&self, x: Tensor<3>) -> Tensor<2> {
+        let mut h = norm_act_sequence_last(
+            &self.stem_norm,
+            conv1d_channels_last(&self.stem, x),
+            None,
+            Some(self.activation),
+        );
+        for block in &self.blocks {
+            h = block.forward_channels_last(h);
+        }
+        let [batch, _, channels] = h.dims();
+        self.head.forward(h.mean_dim(1).reshape([batch, channels]))
     }
 
     /// The same on a channels-first tensor.
@@ -302,7 +421,7 @@ impl ResNet1d {
 mod tests {
     use super::*;
     use crate::backend::default_device;
-    use burn::tensor::Distribution;
+    use burn::tensor::{Distribution, Tolerance};
 
     #[test]
     fn resnet1d_maps_a_taxel_array_to_features() {
@@ -314,12 +433,33 @@ mod tests {
         let x = Tensor::<3>::random([2, 748, 3], Distribution::Normal(0.0, 1.0), &device);
         let y = net.forward(x.clone());
         assert_eq!(y.dims(), [2, 24]);
-        let same = net.forward_channels_first(x.swap_dims(1, 2));
-        let (a, b): (Vec<f32>, Vec<f32>) = (
-            y.into_data().try_to_vec().expect("f32"),
-            same.into_data().try_to_vec().expect("f32"),
+        // Inference runs channels-last; it agrees with the channels-first path to rounding.
+        assert_eq!(
+            y.clone().into_data(),
+            net.forward_channels_last(x.clone()).into_data()
         );
-        assert_eq!(a, b);
+        // ... which runs on the host, and agrees with the tensor ops.
+        y.clone().into_data().assert_approx_eq::<f32>(
+            &net.forward_channels_last_tensors(x.clone()).into_data(),
+            Tolerance::absolute(1e-5),
+        );
+        let first = net.forward_channels_first(x.clone().swap_dims(1, 2));
+        y.into_data()
+            .assert_approx_eq::<f32>(&first.into_data(), Tolerance::absolute(1e-4));
+        // With a backward to record, forward is the channels-first path, bit for bit.
+        let autodiff = device.clone().autodiff();
+        let tracked = ResNet1dConfig::new(24)
+            .with_stem_channels(8)
+            .with_stage_channels(vec![8, 16])
+            .init(&autodiff);
+        let xt = Tensor::<3>::random([2, 748, 3], Distribution::Normal(0.0, 1.0), &autodiff);
+        assert_eq!(
+            tracked.forward(xt.clone()).inner().into_data(),
+            tracked
+                .forward_channels_first(xt.swap_dims(1, 2))
+                .inner()
+                .into_data()
+        );
         assert!(net.check_input([2, 748, 3]).is_ok());
         assert!(matches!(
             net.check_input([2, 748, 4]),

@@ -21,12 +21,14 @@ use burn::tensor::{Device, Tensor};
 
 use super::VaeOutput;
 use super::loss::{VaeLoss, reparameterize, vae_loss};
-use crate::conv::{conv_transpose1d, conv1d};
+use crate::conv::{conv_transpose1d, conv_transpose1d_channels_last, conv1d, conv1d_channels_last};
 use crate::mlp::Activation;
+use crate::norm_act::{norm_act_host, norm_act_sequence_last};
 use crate::resnet1d::{
     ModelError, ResNet1d, ResNet1dConfig, ResidualBlock1d, ResidualBlock1dConfig, check_groups,
 };
 use crate::rng::SplitMix64;
+use crate::seq_host::{self, HostSeq};
 
 /// Sizes and the KL weight of an [`ArrayVae`].
 #[derive(Config, Debug)]
@@ -197,7 +199,23 @@ impl ArrayVae {
     ///
     /// # Shapes
     /// - `h`: `[batch, M]` → `[batch, num_taxels, force_dim]`.
+    ///
+    /// Without a backward to record (inference) the decoder runs channels-last from the
+    /// compact map to the output, which is taxels-first already; with one (training) it
+    /// runs channels-first. The two agree to rounding (tested).
     pub fn decode(&self, h: Tensor<2>) -> Tensor<3> {
+        if h.is_tracked() || self.project.weight.val().is_tracked() {
+            self.decode_channels_first(h)
+        } else {
+            self.decode_channels_last(h)
+        }
+    }
+
+    /// [`Self::decode`] channels-first, whatever the tracking.
+    ///
+    /// # Shapes
+    /// - `h`: `[batch, M]` → `[batch, num_taxels, force_dim]`.
+    pub fn decode_channels_first(&self, h: Tensor<2>) -> Tensor<3> {
         let batch = h.dims()[0];
         let mut x = self.activation.apply(self.project.forward(h)).reshape([
             batch,
@@ -214,6 +232,71 @@ impl ArrayVae {
         let x = conv1d(&self.out_conv, x);
         let offset = (x.dims()[2] - self.num_taxels) / 2;
         x.narrow(2, offset, self.num_taxels).swap_dims(1, 2)
+    }
+
+    /// [`Self::decode`] channels-last, whatever the tracking.
+    ///
+    /// # Shapes
+    /// - `h`: `[batch, M]` → `[batch, num_taxels, force_dim]`.
+    ///
+    /// Untracked, the convolutions, norms and activations run on the host
+    /// ([`crate::seq_host`]).
+    pub fn decode_channels_last(&self, h: Tensor<2>) -> Tensor<3> {
+        let tracked = h.is_tracked() || self.project.weight.val().is_tracked();
+        if !tracked && let Some(x) = self.decode_host(h.clone()) {
+            return x;
+        }
+        self.decode_channels_last_tensors(h)
+    }
+
+    /// [`Self::decode_channels_last`] on the host; `None` where it declines.
+    fn decode_host(&self, h: Tensor<2>) -> Option<Tensor<3>> {
+        let batch = h.dims()[0];
+        let device = h.device();
+        let compact = self
+            .activation
+            .apply(self.project.forward(h))
+            .reshape([batch, self.base_channels, self.base_length])
+            .swap_dims(1, 2);
+        let mut x = HostSeq::from_tensor(&compact)?;
+        for stage in &self.stages {
+            let mut up = seq_host::conv_transpose1d(&stage.up, &x)?;
+            norm_act_host(&stage.norm, &mut up, None, Some(self.activation))?;
+            x = stage.refine.forward_host(&up)?;
+        }
+        let out = seq_host::conv1d(&self.out_conv, &x)?;
+        let offset = out.length.checked_sub(self.num_taxels)? / 2;
+        Some(
+            out.narrow_rows(offset, self.num_taxels)
+                .into_tensor(&device),
+        )
+    }
+
+    /// [`Self::decode_channels_last`] with tensor ops, whatever the tracking.
+    ///
+    /// # Shapes
+    /// - `h`: `[batch, M]` → `[batch, num_taxels, force_dim]`.
+    pub fn decode_channels_last_tensors(&self, h: Tensor<2>) -> Tensor<3> {
+        let batch = h.dims()[0];
+        // The projection's features are (channel, position) ordered, as the channels-first
+        // path reshapes them.
+        let mut x = self
+            .activation
+            .apply(self.project.forward(h))
+            .reshape([batch, self.base_channels, self.base_length])
+            .swap_dims(1, 2);
+        for stage in &self.stages {
+            let up = norm_act_sequence_last(
+                &stage.norm,
+                conv_transpose1d_channels_last(&stage.up, x),
+                None,
+                Some(self.activation),
+            );
+            x = stage.refine.forward_channels_last(up);
+        }
+        let x = conv1d_channels_last(&self.out_conv, x);
+        let offset = (x.dims()[1] - self.num_taxels) / 2;
+        x.narrow(1, offset, self.num_taxels)
     }
 
     /// Encodes, samples a latent by reparameterisation (ε from `noise`) and decodes it.
@@ -271,7 +354,7 @@ impl ArrayVae {
 mod tests {
     use super::*;
     use crate::backend::default_device;
-    use burn::tensor::Distribution;
+    use burn::tensor::{Distribution, Tolerance};
 
     fn small() -> ArrayVaeConfig {
         ArrayVaeConfig::new()
@@ -302,6 +385,41 @@ mod tests {
         assert!(total.len() == 1 && total[0].is_finite());
         assert!(vae.check_input([1, 748, 3]).is_ok());
         assert!(vae.check_input([1, 747, 3]).is_err());
+    }
+
+    #[test]
+    fn both_layouts_decode_and_encode_alike() {
+        let device = default_device();
+        // The cpu profile's widths (compact map 64 × 94) and the small test widths.
+        for config in [
+            ArrayVaeConfig::new()
+                .with_stem_channels(16)
+                .with_encoder_channels(vec![16, 32, 64])
+                .with_decoder_channels(vec![64, 32, 16]),
+            small(),
+        ] {
+            let vae = config.init(&device);
+            let h = Tensor::<2>::random([3, 32], Distribution::Normal(0.0, 1.0), &device);
+            let first = vae.decode_channels_first(h.clone());
+            let tensors = vae.decode_channels_last_tensors(h.clone());
+            let last = vae.decode_channels_last(h.clone());
+            last.clone()
+                .into_data()
+                .assert_approx_eq::<f32>(&tensors.into_data(), Tolerance::absolute(1e-4));
+            assert_eq!(last.dims(), [3, 748, 3]);
+            last.clone()
+                .into_data()
+                .assert_approx_eq::<f32>(&first.into_data(), Tolerance::absolute(1e-4));
+            // Untracked, decode takes the channels-last path.
+            assert_eq!(vae.decode(h).into_data(), last.into_data());
+            let x = Tensor::<3>::random([2, 748, 3], Distribution::Normal(0.0, 1.0), &device);
+            let (mu_last, _) = vae.encode(x.clone());
+            let first = vae.encoder.forward_channels_first(x.swap_dims(1, 2));
+            mu_last.into_data().assert_approx_eq::<f32>(
+                &first.narrow(1, 0, 32).into_data(),
+                Tolerance::absolute(1e-4),
+            );
+        }
     }
 
     #[test]
