@@ -134,6 +134,9 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
                 eprintln!("cgp train: checkpoint {}", path.display());
             }
         }
+        Event::Warning { message } => {
+            bar.suspend(|| eprintln!("cgp train: warning: {message}"));
+        }
     };
     let summary = train(&options, &mut progress)
         .with_context(|| format!("training {} on {}", method.name(), args.data.display()))?;

@@ -2,37 +2,18 @@
 //! byte-identical for any worker count, an interrupted collection resumes without losing
 //! or duplicating episodes, and bad input is refused by name.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use cgp_data::Dataset;
 
 mod common;
 
-use common::cgp;
+use common::{cgp, differing, files, killed_after, lcg};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("collect", name)
-}
-
-/// Every file under `root` by relative path, with its bytes.
-fn files(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut stack = vec![root.to_owned()];
-    while let Some(dir) = stack.pop() {
-        for entry in std::fs::read_dir(&dir).expect("readable") {
-            let path = entry.expect("entry").path();
-            if path.is_dir() {
-                stack.push(path);
-            } else {
-                let rel = path.strip_prefix(root).expect("under root").to_owned();
-                out.insert(rel, std::fs::read(&path).expect("readable"));
-            }
-        }
-    }
-    out
 }
 
 fn collect(task: &str, episodes: &str, out: &Path, workers: &str, extra: &[&str]) -> String {
@@ -173,14 +154,6 @@ fn a_resumed_collection_equals_an_uninterrupted_one() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A small seeded generator for the kill instants.
-fn lcg(state: &mut u64) -> u64 {
-    *state = state
-        .wrapping_mul(6_364_136_223_846_793_005)
-        .wrapping_add(1_442_695_040_888_963_407);
-    *state >> 33
-}
-
 /// `kill -9` of the real binary at seeded random instants, each followed by `--resume`
 /// (the first run of a trial passes `--resume` too, on a missing folder, as a requeued job
 /// would): after every trial the finished dataset is byte-identical to an uninterrupted
@@ -200,7 +173,8 @@ fn a_killed_collection_resumes_to_the_uninterrupted_dataset_byte_for_byte() {
     while kills < 21 {
         let out = dir.join(format!("trial{trial}"));
         for _ in 0..3 {
-            let mut child = Command::new(env!("CARGO_BIN_EXE_cgp"))
+            let mut command = Command::new(env!("CARGO_BIN_EXE_cgp"));
+            command
                 .args([
                     "collect",
                     "--task",
@@ -211,26 +185,16 @@ fn a_killed_collection_resumes_to_the_uninterrupted_dataset_byte_for_byte() {
                     "5",
                 ])
                 .args(["--workers", "2", "--quiet", "--resume", "--out"])
-                .arg(&out)
-                .stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .spawn()
-                .expect("cgp runs");
-            std::thread::sleep(Duration::from_millis(lcg(&mut state) % whole_ms.max(1)));
-            if child.try_wait().expect("status").is_some() {
+                .arg(&out);
+            let wait = Duration::from_millis(lcg(&mut state) % whole_ms.max(1));
+            if !killed_after(&mut command, wait) {
                 break;
             }
-            child.kill().expect("killed"); // SIGKILL
-            child.wait().expect("reaped");
             kills += 1;
         }
         let text = collect("box-flip", "4", &out, "2", &["--seed", "5", "--resume"]);
         let got = files(&out);
-        let differ: Vec<&PathBuf> = want
-            .keys()
-            .chain(got.keys())
-            .filter(|k| want.get(*k) != got.get(*k))
-            .collect();
+        let differ = differing(&want, &got);
         assert!(
             differ.is_empty(),
             "trial {trial} after {kills} kills: {differ:?} differ\n{text}"

@@ -178,14 +178,6 @@ fn evals_are_byte_identical_for_any_worker_count_batch_thread_count_and_shard_sp
     }
 }
 
-/// A small seeded generator for the kill instants.
-fn lcg(state: &mut u64) -> u64 {
-    *state = state
-        .wrapping_mul(6_364_136_223_846_793_005)
-        .wrapping_add(1_442_695_040_888_963_407);
-    *state >> 33
-}
-
 #[test]
 fn a_killed_eval_resumes_without_losing_or_duplicating_an_episode() {
     let r = runs();
@@ -207,81 +199,86 @@ fn a_killed_eval_resumes_without_losing_or_duplicating_an_episode() {
     assert!(ok, "{text}");
     // kill instants scaled by the time a whole run takes here (under whatever load)
     let whole_ms = started.elapsed().as_millis() as u64;
-    let killed = dir.join("killed");
-    let lines =
-        || std::fs::read_to_string(killed.join("episodes.jsonl")).map_or(0, |t| t.lines().count());
     let mut state = 7u64;
-    let (mut kills, mut partial) = (0, 0);
-    for attempt in 0..30 {
-        let before = lines();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_cgp"))
-            .args([
-                "eval",
-                "--run",
-                arg(&r.cgp),
-                "--task",
-                "box-flip",
-                "--out",
-                arg(&killed),
+    let (mut kills, mut partial, mut trial) = (0, 0, 0);
+    // Trials until at least 20 kills have landed, each finished by a last `--resume` and
+    // compared with the straight run.
+    while kills < 20 {
+        let killed = dir.join(format!("killed{trial}"));
+        let lines = || {
+            std::fs::read_to_string(killed.join("episodes.jsonl")).map_or(0, |t| t.lines().count())
+        };
+        for attempt in 0..30 {
+            let before = lines();
+            let mut child = Command::new(env!("CARGO_BIN_EXE_cgp"))
+                .args([
+                    "eval",
+                    "--run",
+                    arg(&r.cgp),
+                    "--task",
+                    "box-flip",
+                    "--out",
+                    arg(&killed),
+                    "--episodes",
+                    "8",
+                    "--workers",
+                    "2",
+                    "--envs-per-worker",
+                    "1",
+                    "--quiet",
+                    "--resume",
+                ])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .expect("cgp runs");
+            // the first kill lands during start-up; the others at a random instant after
+            // the run has committed something new (so every kill can find work in flight)
+            if attempt > 0 {
+                while lines() == before && child.try_wait().expect("status").is_none() {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+            }
+            std::thread::sleep(Duration::from_millis(
+                common::lcg(&mut state) % (whole_ms / 8).max(1),
+            ));
+            if child.try_wait().expect("status").is_some() {
+                break;
+            }
+            child.kill().expect("killed"); // SIGKILL
+            child.wait().expect("reaped");
+            kills += 1;
+            let n = lines();
+            partial += usize::from(n > 0 && n < 8);
+        }
+        let (ok, text) = eval(
+            &r.cgp,
+            &killed,
+            &[
                 "--episodes",
                 "8",
                 "--workers",
                 "2",
                 "--envs-per-worker",
                 "1",
-                "--quiet",
                 "--resume",
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("cgp runs");
-        // the first kill lands during start-up; the others at a random instant after the
-        // run has committed something new (so every kill can find work in flight)
-        if attempt > 0 {
-            while lines() == before && child.try_wait().expect("status").is_none() {
-                std::thread::sleep(Duration::from_millis(10));
-            }
-        }
-        std::thread::sleep(Duration::from_millis(
-            lcg(&mut state) % (whole_ms / 8).max(1),
-        ));
-        if child.try_wait().expect("status").is_some() {
-            break;
-        }
-        child.kill().expect("killed"); // SIGKILL
-        child.wait().expect("reaped");
-        kills += 1;
-        let n = lines();
-        partial += usize::from(n > 0 && n < 8);
+            ],
+        );
+        assert!(ok, "trial {trial}: {text}");
+        assert_eq!(
+            read(&killed.join("episodes.jsonl")),
+            read(&straight.join("episodes.jsonl")),
+            "trial {trial} after {kills} kills"
+        );
+        assert_eq!(
+            read(&killed.join("summary.json")),
+            read(&straight.join("summary.json")),
+            "trial {trial} after {kills} kills"
+        );
+        trial += 1;
     }
-    let (ok, text) = eval(
-        &r.cgp,
-        &killed,
-        &[
-            "--episodes",
-            "8",
-            "--workers",
-            "2",
-            "--envs-per-worker",
-            "1",
-            "--resume",
-        ],
-    );
-    assert!(ok, "{text}");
     eprintln!("{kills} kills of the binary, {partial} of them with a partial episodes.jsonl");
-    assert!(
-        kills >= 3 && partial >= 1,
-        "{kills} kills, {partial} with a partial file"
-    );
-    assert_eq!(
-        read(&killed.join("episodes.jsonl")),
-        read(&straight.join("episodes.jsonl"))
-    );
-    assert_eq!(
-        read(&killed.join("summary.json")),
-        read(&straight.join("summary.json"))
-    );
+    assert!(partial >= 1, "{kills} kills, {partial} with a partial file");
     // a torn last line (a kill inside a write) is dropped on resume, not misread
     let torn = dir.join("torn");
     std::fs::create_dir_all(&torn).expect("dir");

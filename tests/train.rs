@@ -613,3 +613,116 @@ fn bad_input_is_refused_by_name() {
         "{text}"
     );
 }
+
+/// What two runs must share: every file but those that differ between any two processes
+/// (a checkpoint's `state.json` holds its elapsed seconds and the process's parameter
+/// ids, `optimizer.optim.bpk` is keyed by those ids, `manifest.json` hashes both; the
+/// loss logs hold seconds per line), and the loss logs' steps and loss bits. So the
+/// weights, the EMA, the normalisers and the configs, byte for byte.
+fn run_content(run: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = common::files(run);
+    out.retain(|path, _| {
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        !(name == "state.json"
+            || name == "manifest.json"
+            || name.ends_with(".optim.bpk")
+            || name.ends_with(".jsonl"))
+    });
+    for stage in ["vae", "mapping", "diffusion"] {
+        let path = run.join(format!("loss_{stage}.jsonl"));
+        let records = log::read(&path).unwrap_or_else(|e| panic!("{e}"));
+        let bits: Vec<u8> = records
+            .iter()
+            .flat_map(|r| [r.step.to_le_bytes(), r.loss.to_bits().to_le_bytes()])
+            .flatten()
+            .collect();
+        out.insert(PathBuf::from(format!("loss_{stage} (step, loss)")), bits);
+    }
+    out
+}
+
+/// `kill -9` of the real `cgp train` at seeded random instants (up to 3 per trial, each
+/// followed by `--resume`, the first run of a trial passing `--resume` too, on a missing
+/// folder, as a requeued job would), until at least 20 kills have landed: every finished
+/// run equals the uninterrupted one ([`run_content`]: weights, EMA, normalisers and
+/// configs byte for byte, the loss logs' steps and loss bits). Then two copies of the run
+/// are damaged on purpose as a kill can leave them, the last log line cut in half and
+/// the newest checkpoint torn: the torn line is dropped and the checkpoint before is
+/// used, each with a warning, and the result is the same again.
+#[test]
+fn a_killed_training_resumes_to_the_uninterrupted_run() {
+    let dir = scratch("kill");
+    let profile = tiny_profile(&dir, |t| {
+        t.replace("vae_steps = 150", "vae_steps = 20")
+            .replace("mapping_steps = 150", "mapping_steps = 20")
+            .replace("diffusion_steps = 400", "diffusion_steps = 30")
+            .replace("checkpoint_every = 100", "checkpoint_every = 10")
+    });
+    let whole = dir.join("whole");
+    let started = std::time::Instant::now();
+    let (ok, text) = train("cgp", &whole, &profile, &[]);
+    assert!(ok, "{text}");
+    let whole_ms = started.elapsed().as_millis() as u64;
+    let want = run_content(&whole);
+    let mut state = 23u64;
+    let (mut kills, mut trial) = (0, 0);
+    while kills < 20 {
+        let out = dir.join(format!("trial{trial}"));
+        for _ in 0..3 {
+            let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_cgp"));
+            command
+                .args(["train", "--method", "cgp", "--data", s(dataset()), "--out"])
+                .arg(&out)
+                .args(["--profile", s(&profile), "--quiet", "--resume"]);
+            let wait = common::lcg(&mut state) % whole_ms.max(1);
+            if !common::killed_after(&mut command, std::time::Duration::from_millis(wait)) {
+                break;
+            }
+            kills += 1;
+        }
+        let (ok, text) = train("cgp", &out, &profile, &["--resume"]);
+        assert!(ok, "trial {trial} after {kills} kills: {text}");
+        let got = run_content(&out);
+        let differ = common::differing(&want, &got);
+        assert!(
+            differ.is_empty(),
+            "trial {trial} after {kills} kills: {differ:?} differ\n{text}"
+        );
+        let _ = std::fs::remove_dir_all(&out);
+        trial += 1;
+    }
+    // What a kill can leave, made on purpose: stopped after step 50 (inside the diffusion
+    // stage) with its last log line cut in half; and the newest checkpoint's weights torn.
+    let cases: [(&str, &dyn Fn(&Path)); 2] = [
+        ("cut short", &|run: &Path| {
+            for step in [60, 70] {
+                let path = run.join(format!("checkpoints/step_{step:09}"));
+                std::fs::remove_dir_all(path).expect("removed");
+            }
+            let log = run.join("loss_diffusion.jsonl");
+            let mut file = std::fs::OpenOptions::new()
+                .append(true)
+                .open(log)
+                .expect("log");
+            std::io::Write::write_all(&mut file, b"{\"step\":11,\"lo").expect("torn");
+        }),
+        ("does not verify", &|run: &Path| {
+            let weights = run.join("checkpoints/step_000000070/denoiser.safetensors");
+            std::fs::write(weights, b"torn").expect("tears");
+        }),
+    ];
+    for (warning, damage) in cases {
+        let out = dir.join(warning.replace(' ', "-"));
+        copy_dir(&whole, &out);
+        damage(&out);
+        let (ok, text) = train("cgp", &out, &profile, &["--resume"]);
+        assert!(
+            ok && text.contains("warning") && text.contains(warning),
+            "{text}"
+        );
+        let got = run_content(&out);
+        let differ = common::differing(&want, &got);
+        assert!(differ.is_empty(), "{warning}: {differ:?} differ\n{text}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

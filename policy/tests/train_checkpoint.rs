@@ -304,3 +304,51 @@ fn the_safetensors_open_with_python() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_corrupt_newest_checkpoint_falls_back_to_the_one_before() {
+    let device = Device::flex();
+    let net = config().init(&device);
+    let dir = temp("fallback");
+    let optim = OptimizerSettings::default().init();
+    let older = save(&dir, 3, 10, &net, &optim);
+    let newest = save(&dir, 3, 20, &net, &optim);
+    let manager = CheckpointManager::new(&dir, 3).expect("manager");
+    let (ckpt, skipped) = manager
+        .open_newest_valid(&meta("cgp"))
+        .expect("opens")
+        .expect("some");
+    assert_eq!((ckpt.path(), skipped.len()), (newest.as_path(), 0));
+
+    // A torn model file in the newest: the one before is used, and the skip is named.
+    let file = newest.join("model.safetensors");
+    let bytes = std::fs::read(&file).expect("reads");
+    std::fs::write(&file, &bytes[..bytes.len() / 3]).expect("truncates");
+    let (ckpt, skipped) = manager
+        .open_newest_valid(&meta("cgp"))
+        .expect("falls back")
+        .expect("some");
+    assert_eq!(ckpt.path(), older.as_path());
+    assert_eq!(skipped.len(), 1);
+    assert!(
+        skipped[0].to_string().contains("model.safetensors"),
+        "{}",
+        skipped[0]
+    );
+
+    // Another run's checkpoint is refused, not skipped.
+    let err = manager
+        .open_newest_valid(&meta("dp-vt"))
+        .expect_err("other method");
+    assert!(err.to_string().contains("method"), "{err}");
+
+    // None verifies: the newest one's error.
+    let file = older.join("manifest.json");
+    std::fs::write(&file, "{").expect("writes");
+    let err = manager
+        .open_newest_valid(&meta("cgp"))
+        .expect_err("none verifies")
+        .to_string();
+    assert!(err.contains("step_") && err.contains("20"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

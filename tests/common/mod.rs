@@ -1,5 +1,6 @@
 //! Helpers shared by the end-to-end tests: run the `cgp` binary, make a scratch folder.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -88,4 +89,62 @@ pub fn collect_tiny(task: &str, episodes: usize, out: &Path) {
         "--quiet",
     ]);
     assert!(ok, "{text}");
+}
+
+/// Every file under `root` by relative path, with its bytes.
+#[allow(dead_code)]
+pub fn files(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![root.to_owned()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).expect("readable") {
+            let path = entry.expect("entry").path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let rel = path.strip_prefix(root).expect("under root").to_owned();
+                out.insert(rel, std::fs::read(&path).expect("readable"));
+            }
+        }
+    }
+    out
+}
+
+/// A small seeded generator for the kill instants.
+#[allow(dead_code)]
+pub fn lcg(state: &mut u64) -> u64 {
+    *state = state
+        .wrapping_mul(6_364_136_223_846_793_005)
+        .wrapping_add(1_442_695_040_888_963_407);
+    *state >> 33
+}
+
+/// Starts `command` with its output discarded, waits `wait`, and kills it with SIGKILL
+/// unless it has ended by then; whether it was killed.
+#[allow(dead_code)]
+pub fn killed_after(command: &mut Command, wait: std::time::Duration) -> bool {
+    let mut child = command
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("cgp runs");
+    std::thread::sleep(wait);
+    if child.try_wait().expect("status").is_some() {
+        return false;
+    }
+    child.kill().expect("killed"); // SIGKILL
+    child.wait().expect("reaped");
+    true
+}
+
+/// The keys whose contents differ between two file maps (or that only one has).
+#[allow(dead_code)]
+pub fn differing<'a>(
+    want: &'a BTreeMap<PathBuf, Vec<u8>>,
+    got: &'a BTreeMap<PathBuf, Vec<u8>>,
+) -> Vec<&'a PathBuf> {
+    want.keys()
+        .chain(got.keys())
+        .filter(|k| want.get(*k) != got.get(*k))
+        .collect()
 }

@@ -119,6 +119,33 @@ impl CheckpointManager {
             .transpose()
     }
 
+    /// Opens the newest checkpoint that verifies, checked against `expected`. A newer
+    /// one that does not verify (a file torn or changed after it was written: corrupt,
+    /// missing or unreadable) is passed over and returned with its error, so that the
+    /// caller can say which it skipped. One of another run (a meta mismatch) is refused
+    /// at once: falling back past it would train something else. `None` when there is no
+    /// checkpoint.
+    ///
+    /// # Errors
+    /// [`CheckpointError::Mismatch`], or the newest checkpoint's error when none verifies.
+    pub fn open_newest_valid(
+        &self,
+        expected: &CheckpointMeta,
+    ) -> Result<Option<(Checkpoint, Vec<CheckpointError>)>, CheckpointError> {
+        let mut skipped = Vec::new();
+        for (_, path) in self.list()?.into_iter().rev() {
+            match Checkpoint::open(&path, expected) {
+                Ok(checkpoint) => return Ok(Some((checkpoint, skipped))),
+                Err(e @ CheckpointError::Mismatch { .. }) => return Err(e),
+                Err(e) => skipped.push(e),
+            }
+        }
+        match skipped.into_iter().next() {
+            Some(newest) => Err(newest),
+            None => Ok(None),
+        }
+    }
+
     fn prune(&self) -> Result<(), CheckpointError> {
         let all = self.list()?;
         let excess = all.len().saturating_sub(self.keep);

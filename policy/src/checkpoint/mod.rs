@@ -194,6 +194,7 @@ impl CheckpointWriter {
             .save_into(&mut store)
             .map_err(|e| corrupt(&file, e))?;
         let bytes = store.get_bytes().map_err(|e| corrupt(&file, e))?;
+        let bytes = canonical_safetensors(&bytes).map_err(|e| corrupt(&file, e))?;
         let mut ids = IdCollect::default();
         module.visit(&mut ids);
         self.param_ids.insert(name.to_owned(), ids.ids);
@@ -274,6 +275,46 @@ fn part_name(name: &str, ext: &str) -> Result<String, CheckpointError> {
             ),
         })
     }
+}
+
+/// A safetensors file with its header's keys in sorted order. burn-store writes the
+/// header from a hash map, so the same weights gave different bytes in two processes
+/// (the tensors and their offsets were the same, the JSON key order was not); sorted,
+/// the same weights give the same file. The header is padded with spaces to a multiple
+/// of 8 bytes, as the format recommends; the data section is kept as it is.
+fn canonical_safetensors(bytes: &[u8]) -> Result<Vec<u8>, String> {
+    let (len, rest) = bytes
+        .split_first_chunk::<8>()
+        .ok_or("shorter than its header length")?;
+    let len = usize::try_from(u64::from_le_bytes(*len)).map_err(|e| e.to_string())?;
+    if len > rest.len() {
+        return Err(format!(
+            "header of {len} bytes in a {}-byte file",
+            bytes.len()
+        ));
+    }
+    let (header, data) = rest.split_at(len);
+    let header: BTreeMap<String, serde_json::Value> =
+        serde_json::from_slice(header).map_err(|e| format!("header: {e}"))?;
+    let sorted = |v: serde_json::Value| match v {
+        serde_json::Value::Object(map) => serde_json::to_value(
+            map.into_iter()
+                .collect::<BTreeMap<String, serde_json::Value>>(),
+        ),
+        other => Ok(other),
+    };
+    let header: BTreeMap<String, serde_json::Value> = header
+        .into_iter()
+        .map(|(k, v)| sorted(v).map(|v| (k, v)))
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
+    let mut text = serde_json::to_vec(&header).map_err(|e| e.to_string())?;
+    text.resize(text.len().div_ceil(8) * 8, b' ');
+    let mut out = Vec::with_capacity(8 + text.len() + data.len());
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(&text);
+    out.extend_from_slice(data);
+    Ok(out)
 }
 
 fn corrupt(path: impl AsRef<Path>, reason: impl std::fmt::Display) -> CheckpointError {

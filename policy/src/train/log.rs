@@ -2,7 +2,7 @@
 //! the NaN-loss check that stops training with the step number.
 
 use std::fs::{File, OpenOptions};
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -87,30 +87,49 @@ impl LossLog {
 
     /// Re-opens the log of a resumed run: keeps the lines with `step <= step` (those of the
     /// checkpoint resumed from) and appends after them, so the log never repeats a step.
-    /// A missing file starts a new log.
+    /// A missing file starts a new log. A last line cut short by a kill (no newline, or
+    /// not JSON) is dropped and returned, so that the caller can warn; a bad line before
+    /// the last is an error. The kept lines are written to a temporary file that replaces
+    /// the log in one rename, so a kill during the rewrite loses nothing.
     ///
     /// # Errors
     /// [`LogError::Io`] or [`LogError::BadLine`] naming the file and line.
-    pub fn resume(path: impl AsRef<Path>, step: u64) -> Result<Self, LogError> {
+    pub fn resume(path: impl AsRef<Path>, step: u64) -> Result<(Self, Option<TornLine>), LogError> {
         let path = path.as_ref().to_owned();
-        let kept: Vec<LossRecord> = match File::open(&path) {
-            Ok(_) => read(&path)?
-                .into_iter()
-                .filter(|r| r.step <= step)
-                .collect(),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        let (kept, torn) = match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                let (records, torn) = parse(&path, &text, true)?;
+                let kept: Vec<LossRecord> =
+                    records.into_iter().filter(|r| r.step <= step).collect();
+                (kept, torn)
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => (Vec::new(), None),
             Err(e) => return Err(io(&path, e)),
         };
-        let mut log = Self::create(&path)?;
+        remove_stale_rewrites(&path)?;
+        let temporary = path.with_extension(format!("jsonl{TMP_MARKER}{}", std::process::id()));
+        let mut rewrite = Self::create(&temporary)?;
         for record in &kept {
-            log.write(record)?;
+            rewrite.write(record)?;
         }
+        rewrite
+            .out
+            .get_ref()
+            .sync_all()
+            .map_err(|source| io(&temporary, source))?;
+        drop(rewrite);
+        std::fs::rename(&temporary, &path).map_err(|source| io(&path, source))?;
         let file = OpenOptions::new()
             .append(true)
             .open(&path)
             .map_err(|source| io(&path, source))?;
-        log.out = BufWriter::new(file);
-        Ok(log)
+        Ok((
+            Self {
+                path,
+                out: BufWriter::new(file),
+            },
+            torn,
+        ))
     }
 
     /// The log file.
@@ -148,26 +167,99 @@ impl LossLog {
     }
 }
 
+/// Marks the temporary copy of a log being rewritten by [`LossLog::resume`]:
+/// `loss_<stage>.jsonl.tmp-<pid>`.
+const TMP_MARKER: &str = ".tmp-";
+
+/// Removes the temporary copies of `log` that a kill during [`LossLog::resume`] left.
+fn remove_stale_rewrites(log: &Path) -> Result<(), LogError> {
+    let (Some(dir), Some(name)) = (log.parent(), log.file_name()) else {
+        return Ok(());
+    };
+    let prefix = format!("{}{TMP_MARKER}", name.to_string_lossy());
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(io(dir, e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(|e| io(dir, e))?;
+        if entry.file_name().to_string_lossy().starts_with(&prefix) {
+            std::fs::remove_file(entry.path()).map_err(|e| io(&entry.path(), e))?;
+        }
+    }
+    Ok(())
+}
+
+/// A last log line that a kill cut short, dropped on resume.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TornLine {
+    /// The log file.
+    pub path: PathBuf,
+    /// 1-based line number.
+    pub line: usize,
+    /// The text of the line.
+    pub text: String,
+}
+
+impl std::fmt::Display for TornLine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}, line {}: dropped a last line cut short by an interruption ({:?})",
+            self.path.display(),
+            self.line,
+            self.text
+        )
+    }
+}
+
 /// Reads a whole loss log.
 ///
 /// # Errors
 /// [`LogError::Io`] or [`LogError::BadLine`] naming the file and line.
 pub fn read(path: impl AsRef<Path>) -> Result<Vec<LossRecord>, LogError> {
     let path = path.as_ref();
-    let file = File::open(path).map_err(|source| io(path, source))?;
-    let mut out = Vec::new();
-    for (i, line) in BufReader::new(file).lines().enumerate() {
-        let line = line.map_err(|source| io(path, source))?;
-        if line.trim().is_empty() {
+    let text = std::fs::read_to_string(path).map_err(|source| io(path, source))?;
+    Ok(parse(path, &text, false)?.0)
+}
+
+/// The records of a log's text. With `allow_torn`, a last line without its newline, or
+/// one that does not parse, is returned apart instead of failing.
+fn parse(
+    path: &Path,
+    text: &str,
+    allow_torn: bool,
+) -> Result<(Vec<LossRecord>, Option<TornLine>), LogError> {
+    let lines: Vec<&str> = text.split_inclusive('\n').collect();
+    let mut out = Vec::with_capacity(lines.len());
+    for (i, raw) in lines.iter().enumerate() {
+        let line = raw.trim();
+        if line.is_empty() {
             continue;
         }
-        out.push(serde_json::from_str(&line).map_err(|e| LogError::BadLine {
+        let parsed = serde_json::from_str::<LossRecord>(line);
+        let torn = allow_torn && i + 1 == lines.len() && (parsed.is_err() || !raw.ends_with('\n'));
+        if torn {
+            let torn = TornLine {
+                path: path.to_owned(),
+                line: i + 1,
+                text: line.to_owned(),
+            };
+            return Ok((out, Some(torn)));
+        }
+        out.push(parsed.map_err(|e| LogError::BadLine {
             path: path.to_owned(),
             line: i + 1,
             reason: e.to_string(),
         })?);
     }
-    Ok(out)
+    Ok((out, None))
 }
 
 fn io(path: &Path, source: std::io::Error) -> LogError {
@@ -197,7 +289,8 @@ mod tests {
             text.lines().next(),
             Some(r#"{"step":1,"loss":1.0,"lr":0.0001,"secs":1.0}"#)
         );
-        let mut log = LossLog::resume(&path, 2).expect("resumes");
+        let (mut log, torn) = LossLog::resume(&path, 2).expect("resumes");
+        assert_eq!(torn, None);
         log.log(3, 0.25, 1e-4, 3.5).expect("writes");
         let steps: Vec<u64> = read(&path)
             .expect("parses")
@@ -208,6 +301,52 @@ mod tests {
         std::fs::write(&path, "{\"step\":1}\n").expect("writes");
         let err = read(&path).expect_err("bad line");
         assert!(err.to_string().contains("line 1"), "{err}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_torn_last_line_is_dropped_on_resume_and_nothing_else() {
+        let dir = std::env::temp_dir().join(format!("cgp-losslog-torn-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("loss.jsonl");
+        let whole = concat!(
+            r#"{"step":1,"loss":1.0,"lr":0.1,"secs":1.0}"#,
+            "\n",
+            r#"{"step":2,"loss":0.5,"lr":0.1,"secs":2.0}"#,
+            "\n"
+        );
+        // Cut inside the third line (a kill mid-write), and cut exactly before its
+        // newline (the JSON is whole, the line is not).
+        // A rewrite that a kill interrupted.
+        std::fs::write(dir.join("loss.jsonl.tmp-99999"), "partial").expect("writes");
+        for tail in [
+            r#"{"step":3,"lo"#,
+            r#"{"step":3,"loss":0.2,"lr":0.1,"secs":3.0}"#,
+        ] {
+            std::fs::write(&path, format!("{whole}{tail}")).expect("writes");
+            let (mut log, torn) = LossLog::resume(&path, 5).expect("resumes");
+            let torn = torn.expect("the torn line is reported");
+            assert_eq!((torn.line, torn.text.as_str()), (3, tail));
+            assert!(torn.to_string().contains("line 3"), "{torn}");
+            log.log(3, 0.25, 0.1, 3.5).expect("writes");
+            let steps: Vec<u64> = read(&path)
+                .expect("parses")
+                .iter()
+                .map(|r| r.step)
+                .collect();
+            assert_eq!(steps, vec![1, 2, 3]);
+        }
+        // A bad line that is not the last is corruption, not a torn write.
+        std::fs::write(&path, format!("{{\"step\":1}}\n{whole}")).expect("writes");
+        let err = LossLog::resume(&path, 5).expect_err("bad middle line");
+        assert!(err.to_string().contains("line 1"), "{err}");
+        let leftovers: Vec<String> = std::fs::read_dir(&dir)
+            .expect("lists")
+            .filter_map(Result::ok)
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|name| name.contains(".tmp-"))
+            .collect();
+        assert!(leftovers.is_empty(), "temporaries left: {leftovers:?}");
         std::fs::remove_dir_all(&dir).ok();
     }
 

@@ -160,7 +160,19 @@ pub fn train(
     // A checkpoint of another method, profile or config is refused here, by name,
     // before anything in the run folder is touched.
     let resume_from = if options.resume {
-        manager.open_latest(&meta)?
+        match manager.open_newest_valid(&meta)? {
+            Some((checkpoint, skipped)) => {
+                for e in &skipped {
+                    let message = format!(
+                        "skipped a checkpoint that does not verify ({e}); resuming from {}",
+                        checkpoint.path().display()
+                    );
+                    progress(Event::Warning { message: &message });
+                }
+                Some(checkpoint)
+            }
+            None => None,
+        }
     } else {
         None
     };

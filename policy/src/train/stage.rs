@@ -108,6 +108,11 @@ pub enum Event<'a> {
         /// Its directory.
         path: &'a std::path::Path,
     },
+    /// Something was repaired or skipped that the user should know of.
+    Warning {
+        /// What, naming the file.
+        message: &'a str,
+    },
 }
 
 /// Where a stage sits in a run.
@@ -197,7 +202,12 @@ pub fn run_stage<M: Module + Send>(
     let (done, mut optim, mut ema, mut elapsed, mut log) = match resume {
         Some(r) => {
             loader.restore(r.loader);
-            let log = LossLog::resume(&log_path, r.done)?;
+            let (log, torn) = LossLog::resume(&log_path, r.done)?;
+            if let Some(torn) = torn {
+                (ctx.progress)(Event::Warning {
+                    message: &torn.to_string(),
+                });
+            }
             (r.done, r.optim, r.ema, r.elapsed_secs, log)
         }
         None => {
