@@ -17,7 +17,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 #[derive(Debug, Clone, Args)]
 pub struct TrainArgs {
     /// Method: cgp, dp-vt or dp-vm.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::choices::method())]
     pub method: String,
     /// The dataset written by `cgp collect`.
     #[arg(long)]
@@ -40,8 +40,13 @@ pub struct TrainArgs {
     /// Continue the run in `--out` from its newest checkpoint.
     #[arg(long)]
     pub resume: bool,
+    /// Resume from this checkpoint of the run (a `checkpoints/step_N` folder) instead of
+    /// the newest; newer checkpoints and the loss logs are first moved to
+    /// `RUN/superseded/step_M/`.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
     /// Device: flex (CPU), or cuda / wgpu in builds with those features.
-    #[arg(long, default_value = "flex")]
+    #[arg(long, default_value = "flex", value_parser = crate::choices::device())]
     pub device: String,
     /// Threads that work a step's shards (the profile's `train.shards`); default: every
     /// core. The result is the same for any value; give two runs side by side fewer.
@@ -50,6 +55,9 @@ pub struct TrainArgs {
     /// No progress bars; print one line per stage and checkpoint.
     #[arg(long)]
     pub quiet: bool,
+    /// Print the final summary as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The profile with the command line's step overrides.
@@ -106,6 +114,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         out: args.out.clone(),
         profile,
         resume: args.resume,
+        checkpoint: args.checkpoint.clone(),
         device,
         threads: crate::threads::resolve(args.threads)?,
     };
@@ -141,6 +150,29 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     let summary = train(&options, &mut progress)
         .with_context(|| format!("training {} on {}", method.name(), args.data.display()))?;
     bar.finish_and_clear();
+    if args.json {
+        let stages: Vec<serde_json::Value> = summary
+            .stages
+            .iter()
+            .map(|s| {
+                serde_json::json!({
+                    "name": s.name,
+                    "steps": s.steps,
+                    "first_loss": s.first_loss,
+                    "last_loss": s.last_loss,
+                    "secs": s.secs,
+                })
+            })
+            .collect();
+        let out = serde_json::json!({
+            "method": method.name(),
+            "run": summary.run_dir,
+            "checkpoint": summary.checkpoint,
+            "stages": stages,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(ExitCode::SUCCESS);
+    }
     for s in &summary.stages {
         println!(
             "{:>9}: {} steps, loss {:.5} -> {:.5} ({:.1}x), {:.0} s",

@@ -25,7 +25,7 @@ use cgp_policy::trained::TrainedPolicy;
 
 mod common;
 
-use common::cgp;
+use common::{cgp, copy_dir};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("train", name)
@@ -444,19 +444,6 @@ const MAPPING_TOLERANCE: f64 = 0.01;
 /// The live plans' error against the demo's, as a multiple of the mean predictor's.
 const LIVE_BOUND: f64 = 2.0;
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).expect("dir");
-    for entry in std::fs::read_dir(from).expect("dir") {
-        let path = entry.expect("entry").path();
-        let dst = to.join(path.file_name().expect("name"));
-        if path.is_dir() {
-            copy_dir(&path, &dst);
-        } else {
-            std::fs::copy(&path, &dst).expect("copies");
-        }
-    }
-}
-
 /// The straight run trains on 1 thread and every resumed one on 2 (the tiny profile keeps
 /// the cpu profile's 2 shards), so this also holds the thread-count contract: the logs and
 /// weights are bit-identical for any `--threads`.
@@ -724,5 +711,99 @@ fn a_killed_training_resumes_to_the_uninterrupted_run() {
         let differ = common::differing(&want, &got);
         assert!(differ.is_empty(), "{warning}: {differ:?} differ\n{text}");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The run's checkpoint folder of `step`, if there is one.
+fn checkpoint_at(run: &Path, step: u64) -> Option<PathBuf> {
+    std::fs::read_dir(run.join("checkpoints"))
+        .ok()?
+        .map(|e| e.expect("entry").path())
+        .find(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .and_then(|n| n.strip_prefix("step_"))
+                .and_then(|n| n.parse::<u64>().ok())
+                == Some(step)
+        })
+}
+
+/// Steps in a run's diffusion loss log.
+fn logged_steps(run: &Path, stage: &str) -> Vec<u64> {
+    cgp_policy::train::log::read(run.join(format!("loss_{stage}.jsonl")))
+        .expect("loss log")
+        .iter()
+        .map(|r| r.step)
+        .collect()
+}
+
+/// A finished run is extended by `--resume` with a larger `--steps`; a length below what
+/// was trained, or a change to a stage already passed, is refused by flag; `--checkpoint`
+/// resumes from an older checkpoint and moves the newer ones aside, losing nothing.
+#[test]
+fn a_finished_run_extends_with_more_steps_and_resumes_from_a_chosen_checkpoint() {
+    let dir = scratch("extend");
+    let profile = tiny_profile(&dir, |t| {
+        t.replace("diffusion_steps = 400", "diffusion_steps = 4")
+            .replace("vae_steps = 150", "vae_steps = 2")
+            .replace("mapping_steps = 150", "mapping_steps = 2")
+            .replace("checkpoint_every = 100", "checkpoint_every = 2")
+    });
+    let run = dir.join("dp-vm");
+    let (ok, text) = train("dp-vm", &run, &profile, &[]);
+    assert!(ok, "{text}");
+    let (ok, text) = train("dp-vm", &run, &profile, &["--resume", "--steps", "6"]);
+    assert!(ok, "{text}");
+    assert_eq!(logged_steps(&run, "diffusion"), (1..=6).collect::<Vec<_>>());
+    assert!(checkpoint_at(&run, 6).is_some(), "{text}");
+    let config = std::fs::read_to_string(run.join("config.json")).expect("config");
+    assert!(
+        config.contains("\"diffusion_steps\": 6"),
+        "config.json has the new length"
+    );
+    let (ok, text) = train("dp-vm", &run, &profile, &["--resume", "--steps", "3"]);
+    assert!(
+        !ok && text.contains("--steps 3") && text.contains("trained 6 steps"),
+        "{text}"
+    );
+    // from step 2: step_4 and step_6 and the logs go to superseded/step_6
+    let chosen = checkpoint_at(&run, 2).expect("step 2 kept");
+    let (ok, text) = train(
+        "dp-vm",
+        &run,
+        &profile,
+        &["--checkpoint", s(&chosen), "--steps", "6"],
+    );
+    assert!(ok && text.contains("superseded"), "{text}");
+    let aside = std::fs::read_dir(run.join("superseded"))
+        .expect("superseded")
+        .map(|e| e.expect("entry").path())
+        .next()
+        .expect("one folder, named after the newest checkpoint");
+    assert!(aside.ends_with("step_000000006"), "{}", aside.display());
+    let kept: Vec<String> = std::fs::read_dir(&aside)
+        .expect("superseded")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        kept.len(),
+        3,
+        "step 4, step 6 and the loss log kept aside: {kept:?}"
+    );
+    assert!(kept.iter().any(|k| k == "loss_diffusion.jsonl"), "{kept:?}");
+    assert_eq!(logged_steps(&run, "diffusion"), (1..=6).collect::<Vec<_>>());
+    assert!(checkpoint_at(&run, 6).is_some());
+    // cgp: the vae stage is passed, so its length is fixed; the diffusion stage extends
+    let run = dir.join("cgp");
+    let (ok, text) = train("cgp", &run, &profile, &[]);
+    assert!(ok, "{text}");
+    let (ok, text) = train("cgp", &run, &profile, &["--resume", "--vae-steps", "3"]);
+    assert!(
+        !ok && text.contains("--vae-steps 3") && text.contains("past its vae stage"),
+        "{text}"
+    );
+    let (ok, text) = train("cgp", &run, &profile, &["--resume", "--steps", "5"]);
+    assert!(ok, "{text}");
+    assert_eq!(logged_steps(&run, "diffusion"), (1..=5).collect::<Vec<_>>());
     let _ = std::fs::remove_dir_all(&dir);
 }

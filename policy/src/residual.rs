@@ -33,7 +33,7 @@ pub enum ResidualError {
         n_hand: usize,
     },
     /// The target's rot6D cannot be decoded.
-    #[error("target rot6D: {0}")]
+    #[error("target rot6D")]
     Rot6d(#[from] cgp_env::rotation::Rot6dError),
 }
 

@@ -9,6 +9,10 @@ use serde::{Deserialize, Serialize};
 
 /// File name in a run folder.
 pub const DATASET_JSON: &str = "dataset.json";
+/// The run's `RunConfig` (method, profile, data shapes, networks), in a run folder.
+pub const CONFIG_JSON: &str = "config.json";
+/// The run's profile as TOML, in a run folder (for reading; `config.json` is what loads).
+pub const PROFILE_TOML: &str = "profile.toml";
 
 /// See the module doc.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -148,3 +148,18 @@ pub fn differing<'a>(
         .filter(|k| want.get(*k) != got.get(*k))
         .collect()
 }
+
+/// Copies the folder `from` to `to`, recursively.
+#[allow(dead_code)]
+pub fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("dir");
+    for entry in std::fs::read_dir(from).expect("dir") {
+        let path = entry.expect("entry").path();
+        let dst = to.join(path.file_name().expect("name"));
+        if path.is_dir() {
+            copy_dir(&path, &dst);
+        } else {
+            std::fs::copy(&path, &dst).expect("copies");
+        }
+    }
+}

@@ -514,6 +514,26 @@ fn parse_json<T: DeserializeOwned>(file: &Path) -> Result<T, CheckpointError> {
 }
 
 /// The first difference between the saved and the expected meta, as `field: saved vs expected`.
+/// The fields of `profile.train` that set only how long a run's stages are: a resume may
+/// change them (to extend a finished run); the trainer checks that only stages not yet
+/// passed change ([`crate::train`]). Every other config field must match.
+pub const STAGE_LENGTH_FIELDS: [&str; 3] = ["vae_steps", "mapping_steps", "diffusion_steps"];
+
+/// `config` without its stage lengths.
+fn without_stage_lengths(config: &Value) -> Value {
+    let mut c = config.clone();
+    if let Some(train) = c
+        .get_mut("profile")
+        .and_then(|p| p.get_mut("train"))
+        .and_then(Value::as_object_mut)
+    {
+        for field in STAGE_LENGTH_FIELDS {
+            train.remove(field);
+        }
+    }
+    c
+}
+
 fn meta_difference(saved: &CheckpointMeta, expected: &CheckpointMeta) -> Option<String> {
     if saved.method != expected.method {
         return Some(format!(
@@ -527,8 +547,12 @@ fn meta_difference(saved: &CheckpointMeta, expected: &CheckpointMeta) -> Option<
             saved.profile, expected.profile
         ));
     }
-    json_difference(&saved.config, &expected.config, "config")
-        .map(|(field, a, b)| format!("{field}: checkpoint has {a}, expected {b}"))
+    json_difference(
+        &without_stage_lengths(&saved.config),
+        &without_stage_lengths(&expected.config),
+        "config",
+    )
+    .map(|(field, a, b)| format!("{field}: checkpoint has {a}, expected {b}"))
 }
 
 fn json_difference(a: &Value, b: &Value, at: &str) -> Option<(String, String, String)> {

@@ -27,14 +27,14 @@ use super::sampler::{Column, ReplayData};
 use super::shard::{Draw, Sharding};
 use super::stage::{Event, StageContext, StagePlan, StageResume, TrainError};
 use crate::checkpoint::CheckpointManager;
-use crate::checkpoint::{Checkpoint, CheckpointMeta};
+use crate::checkpoint::{Checkpoint, CheckpointMeta, STAGE_LENGTH_FIELDS};
 use crate::diffusion::NoiseScheduler;
 use crate::methods::Method;
 use crate::methods::build::{DataSpec, MethodModel, RunConfig};
 use crate::methods::denoiser::{Denoiser, DenoiserConfig, ObsBatch};
 use crate::profile::Profile;
 use crate::rng::derive_seed;
-use crate::run_info::{DATASET_JSON, DatasetOrigin};
+use crate::run_info::{CONFIG_JSON, DATASET_JSON, DatasetOrigin, PROFILE_TOML};
 
 /// What to train, from what, into where.
 #[derive(Debug, Clone)]
@@ -49,6 +49,10 @@ pub struct TrainOptions {
     pub profile: Profile,
     /// Continue the run in `out` from its newest checkpoint.
     pub resume: bool,
+    /// Continue from this checkpoint of the run instead (implies `resume`): the run's
+    /// newer checkpoints and its loss logs are first moved to `out/superseded/step_N/`,
+    /// so that nothing is lost.
+    pub checkpoint: Option<PathBuf>,
     /// The device (plain; autodiff is added for training).
     pub device: Device,
     /// Threads that work a step's shards (`train.shards`). A machine setting: the run's
@@ -103,7 +107,7 @@ fn write_run_files(
     origin: &DatasetOrigin,
     resume: bool,
 ) -> Result<(), TrainError> {
-    let config = out.join("config.json");
+    let config = out.join(CONFIG_JSON);
     if !resume && (config.exists() || out.join("checkpoints").exists()) {
         return Err(TrainError::Exists(out.to_owned()));
     }
@@ -124,8 +128,8 @@ fn write_run_files(
         reason: e.to_string(),
     })?;
     for (name, text) in [
-        ("config.json", json),
-        ("profile.toml", toml),
+        (CONFIG_JSON, json),
+        (PROFILE_TOML, toml),
         (DATASET_JSON, origin),
     ] {
         let path = out.join(name);
@@ -145,12 +149,47 @@ pub fn train(
     options: &TrainOptions,
     progress: &mut dyn FnMut(Event<'_>),
 ) -> Result<TrainSummary, TrainError> {
+    let fresh = !options.resume
+        && options.checkpoint.is_none()
+        && !options.out.join(CONFIG_JSON).exists()
+        && !options.out.join("checkpoints").exists();
+    let created_dir = !options.out.exists();
+    let result = train_run(options, progress);
+    if result.is_err() && fresh {
+        forget_unstarted_run(&options.out, created_dir);
+    }
+    result
+}
+
+/// After a fresh run failed before its first checkpoint, takes back the files that mark
+/// the folder as holding a run, so that the same command can be rerun once the cause is
+/// fixed. The loss logs stay (they show where it failed); a folder this call created and
+/// that is left empty goes too.
+fn forget_unstarted_run(out: &Path, created_dir: bool) {
+    let checkpoints = out.join("checkpoints");
+    let started = std::fs::read_dir(&checkpoints).is_ok_and(|mut d| d.next().is_some());
+    if started {
+        return;
+    }
+    let _ = std::fs::remove_dir(&checkpoints);
+    for name in [CONFIG_JSON, PROFILE_TOML, DATASET_JSON] {
+        let _ = std::fs::remove_file(out.join(name));
+    }
+    if created_dir {
+        let _ = std::fs::remove_dir(out);
+    }
+}
+
+fn train_run(
+    options: &TrainOptions,
+    progress: &mut dyn FnMut(Event<'_>),
+) -> Result<TrainSummary, TrainError> {
     let dataset = Dataset::open(&options.data).map_err(prepare::PrepareError::from)?;
     let spec = prepare::data_spec(&dataset, options.method)?;
     let run = RunConfig::new(options.method, &options.profile, &spec)?;
     let meta = CheckpointMeta::of_run(&run)?;
     let origin = DatasetOrigin::of(&dataset, &options.data).map_err(prepare::PrepareError::from)?;
-    if !options.resume {
+    if !options.resume && options.checkpoint.is_none() {
         write_run_files(&options.out, &run, &origin, false)?;
     }
     let manager = CheckpointManager::new(
@@ -159,7 +198,11 @@ pub fn train(
     )?;
     // A checkpoint of another method, profile or config is refused here, by name,
     // before anything in the run folder is touched.
-    let resume_from = if options.resume {
+    let resume_from = if let Some(path) = &options.checkpoint {
+        let checkpoint = Checkpoint::open(path, &meta)?;
+        supersede_newer(&manager, &options.out, checkpoint.state().step, progress)?;
+        Some(checkpoint)
+    } else if options.resume {
         match manager.open_newest_valid(&meta)? {
             Some((checkpoint, skipped)) => {
                 for e in &skipped {
@@ -176,7 +219,10 @@ pub fn train(
     } else {
         None
     };
-    if options.resume {
+    if let Some(checkpoint) = &resume_from {
+        check_stage_lengths(&run, checkpoint)?;
+    }
+    if options.resume || options.checkpoint.is_some() {
         write_run_files(&options.out, &run, &origin, true)?;
     }
     let raw = prepare::load(&dataset, &spec)?;
@@ -246,6 +292,108 @@ pub fn train(
             .map(|p| summarize(&options.out, p.name))
             .collect::<Result<_, _>>()?,
     })
+}
+
+/// Before a resume from an older checkpoint (at `step`): the run's checkpoints after it
+/// and a copy of its loss logs go to `out/superseded/<newest checkpoint's name>/`, named
+/// in a warning.
+fn supersede_newer(
+    manager: &CheckpointManager,
+    out: &Path,
+    step: u64,
+    progress: &mut dyn FnMut(Event<'_>),
+) -> Result<(), TrainError> {
+    let newer: Vec<(u64, PathBuf)> = manager
+        .list()?
+        .into_iter()
+        .filter(|(s, _)| *s > step)
+        .collect();
+    let Some((_, newest)) = newer.last() else {
+        return Ok(());
+    };
+    let aside = out
+        .join("superseded")
+        .join(newest.file_name().unwrap_or_default());
+    std::fs::create_dir_all(&aside).map_err(|e| io(&aside, e))?;
+    for entry in std::fs::read_dir(out).map_err(|e| io(out, e))? {
+        let path = entry.map_err(|e| io(out, e))?.path();
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+        if name
+            .as_deref()
+            .is_some_and(|n| n.starts_with("loss_") && n.ends_with(".jsonl"))
+        {
+            let to = aside.join(path.file_name().unwrap_or_default());
+            std::fs::copy(&path, &to).map_err(|e| io(&to, e))?;
+        }
+    }
+    for (_, path) in &newer {
+        let to = aside.join(path.file_name().unwrap_or_default());
+        std::fs::rename(path, &to).map_err(|e| io(&to, e))?;
+    }
+    let message = format!(
+        "resuming from step {step}: {} newer checkpoint(s) and the loss logs moved to {}",
+        newer.len(),
+        aside.display()
+    );
+    progress(Event::Warning { message: &message });
+    Ok(())
+}
+
+/// The stages of a method in order, as `(stage, profile field, flag)`.
+fn stage_lengths(run: &RunConfig) -> Vec<(&'static str, &'static str, &'static str, u64)> {
+    let t = &run.profile.train;
+    let [vae, mapping, diffusion] = STAGE_LENGTH_FIELDS;
+    let last = ("diffusion", diffusion, "--steps", t.diffusion_steps);
+    match run.model {
+        MethodModel::Diffusion(_) => vec![last],
+        MethodModel::Cgp(_) => vec![
+            ("vae", vae, "--vae-steps", t.vae_steps),
+            ("mapping", mapping, "--mapping-steps", t.mapping_steps),
+            last,
+        ],
+    }
+}
+
+/// A resume may give new stage lengths (the checkpoint's meta leaves them out of its
+/// comparison): a stage the checkpoint has passed keeps its length (the later stages'
+/// step numbers start where it ends), and the checkpoint's own stage must not end before
+/// the checkpoint's step. A longer current or later stage extends the run: its learning
+/// rate schedule is then the one of the new length, from the resumed step on.
+fn check_stage_lengths(run: &RunConfig, checkpoint: &Checkpoint) -> Result<(), TrainError> {
+    let state = checkpoint.state();
+    let saved = &checkpoint.meta().config["profile"]["train"];
+    let mut offset = 0;
+    for (stage, field, flag, steps) in stage_lengths(run) {
+        let before = saved[field].as_u64().unwrap_or(steps);
+        if stage == state.stage {
+            if offset + steps < state.step {
+                return Err(TrainError::Length {
+                    flag,
+                    value: steps,
+                    reason: format!(
+                        "the checkpoint {} has trained {} steps of the {stage} stage already",
+                        checkpoint.path().display(),
+                        state.step - offset
+                    ),
+                });
+            }
+            return Ok(());
+        }
+        if steps != before {
+            return Err(TrainError::Length {
+                flag,
+                value: steps,
+                reason: format!(
+                    "the run is past its {stage} stage ({before} steps; the checkpoint {} is in \
+                     its {} stage): only the current stage and later ones can change length",
+                    checkpoint.path().display(),
+                    state.stage
+                ),
+            });
+        }
+        offset += steps;
+    }
+    Ok(())
 }
 
 fn summarize(run_dir: &Path, stage: &str) -> Result<StageSummary, TrainError> {

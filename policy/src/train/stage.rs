@@ -38,7 +38,7 @@ pub enum TrainError {
     #[error(transparent)]
     Sampler(#[from] super::sampler::SamplerError),
     /// The profile and dataset do not give a model.
-    #[error("model config: {0}")]
+    #[error("model config")]
     Build(#[from] crate::methods::build::BuildError),
     /// A checkpoint could not be written or read.
     #[error(transparent)]
@@ -68,6 +68,16 @@ pub enum TrainError {
         loss: f64,
         /// The newest checkpoint on disk.
         last_good: Option<PathBuf>,
+    },
+    /// A resume asks for stage lengths the checkpoint cannot continue to.
+    #[error("{flag} {value}: {reason}")]
+    Length {
+        /// The command-line flag that sets the length.
+        flag: &'static str,
+        /// The length asked for.
+        value: u64,
+        /// Why it cannot be.
+        reason: String,
     },
     /// The run folder already holds a run and `--resume` was not given.
     #[error(

@@ -100,7 +100,7 @@ pub struct TrainedPolicy {
 /// # Errors
 /// [`LoadError::Config`] naming the file.
 pub fn read_run_config(run_dir: &Path) -> Result<RunConfig, LoadError> {
-    let path = run_dir.join("config.json");
+    let path = run_dir.join(crate::run_info::CONFIG_JSON);
     let text = std::fs::read_to_string(&path).map_err(|e| LoadError::Config {
         path: path.clone(),
         reason: e.to_string(),

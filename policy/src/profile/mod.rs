@@ -10,6 +10,8 @@ use serde::{Deserialize, Serialize};
 use crate::diffusion::{NoiseScheduler, NoiseSchedulerConfig, SchedulerError};
 use crate::train::{EmaConfig, LrDecay, OptimizerSettings};
 
+mod validate;
+
 /// `train.shards` of a profile that does not set it (written before the setting existed):
 /// one shard, the whole batch in one pass.
 const fn default_shards() -> usize {
@@ -17,9 +19,9 @@ const fn default_shards() -> usize {
 }
 
 /// The built-in `paper` profile (diffusion_policy / paper sizes).
-pub const PAPER_TOML: &str = include_str!("../profiles/paper.toml");
+pub const PAPER_TOML: &str = include_str!("../../profiles/paper.toml");
 /// The built-in `cpu` profile (about an hour of training on 2 cores).
-pub const CPU_TOML: &str = include_str!("../profiles/cpu.toml");
+pub const CPU_TOML: &str = include_str!("../../profiles/cpu.toml");
 
 /// A bad profile, named.
 #[derive(Debug, thiserror::Error)]
@@ -290,136 +292,6 @@ impl Profile {
                 .with_train_steps(self.diffusion.train_timesteps)
                 .with_inference_steps(self.diffusion.inference_steps),
         )
-    }
-
-    /// Checks that the sizes fit together.
-    ///
-    /// # Errors
-    /// [`ProfileError::Invalid`] naming the first bad field.
-    pub fn validate(&self, source_name: &str) -> Result<(), ProfileError> {
-        let bad = |field: &str, reason: String| {
-            Err(ProfileError::Invalid {
-                source_name: source_name.to_owned(),
-                field: field.to_owned(),
-                reason,
-            })
-        };
-        let h = &self.horizon;
-        if h.n_obs_steps == 0 || h.n_obs_steps > h.horizon {
-            return bad(
-                "horizon.n_obs_steps",
-                format!("{} is not in 1..={}", h.n_obs_steps, h.horizon),
-            );
-        }
-        if h.n_action_steps == 0 || h.n_obs_steps - 1 + h.n_action_steps > h.horizon {
-            return bad(
-                "horizon.n_action_steps",
-                format!(
-                    "{}: T_o − 1 + T_a must fit in T = {}",
-                    h.n_action_steps, h.horizon
-                ),
-            );
-        }
-        let levels = self.unet.down_dims.len();
-        if levels == 0 || h.horizon % (1 << (levels - 1)) != 0 {
-            return bad(
-                "unet.down_dims",
-                format!(
-                    "{levels} levels need T = {} divisible by 2^{}",
-                    h.horizon,
-                    levels.max(1) - 1
-                ),
-            );
-        }
-        if let Some(d) = self
-            .unet
-            .down_dims
-            .iter()
-            .find(|d| **d % self.unet.n_groups.max(1) != 0 || self.unet.n_groups == 0)
-        {
-            return bad(
-                "unet.n_groups",
-                format!("{} does not divide width {d}", self.unet.n_groups),
-            );
-        }
-        if self.diffusion.inference_steps == 0
-            || self.diffusion.inference_steps > self.diffusion.train_timesteps
-        {
-            return bad(
-                "diffusion.inference_steps",
-                format!(
-                    "{} is not in 1..={}",
-                    self.diffusion.inference_steps, self.diffusion.train_timesteps
-                ),
-            );
-        }
-        self.validate_vision(source_name)?;
-        let t = &self.train;
-        if t.batch_size == 0 {
-            return bad("train.batch_size", "must be at least 1".into());
-        }
-        if t.shards == 0 || t.shards > t.batch_size {
-            return bad(
-                "train.shards",
-                format!(
-                    "{} is not in 1..={} (the batch size)",
-                    t.shards, t.batch_size
-                ),
-            );
-        }
-        if t.checkpoint_every == 0 || t.checkpoint_keep == 0 {
-            return bad(
-                "train.checkpoint_every",
-                "checkpoint_every and checkpoint_keep must be at least 1".into(),
-            );
-        }
-        if !(0.0..1.0).contains(&t.val_ratio) {
-            return bad(
-                "train.val_ratio",
-                format!("{} is not in [0, 1)", t.val_ratio),
-            );
-        }
-        Ok(())
-    }
-
-    fn validate_vision(&self, source_name: &str) -> Result<(), ProfileError> {
-        let v = &self.vision;
-        let bad = |field: &str, reason: String| {
-            Err(ProfileError::Invalid {
-                source_name: source_name.to_owned(),
-                field: field.to_owned(),
-                reason,
-            })
-        };
-        if v.widths.len() != v.blocks_per_stage.len() || v.widths.is_empty() {
-            return bad(
-                "vision.blocks_per_stage",
-                format!(
-                    "{} stages for {} widths",
-                    v.blocks_per_stage.len(),
-                    v.widths.len()
-                ),
-            );
-        }
-        if let Some(w) = v.widths.iter().find(|w| **w % 16 != 0) {
-            return bad(
-                "vision.widths",
-                format!("{w} is not a multiple of 16 (GroupNorm groups = width / 16)"),
-            );
-        }
-        let d = v.downsample.max(1);
-        for (field, image, crop) in [
-            ("vision.crop_size", v.image_size, v.crop_size),
-            ("vision.real_crop_size", v.real_image_size, v.real_crop_size),
-        ] {
-            if crop[0] == 0 || crop[1] == 0 || crop[0] * d > image[0] || crop[1] * d > image[1] {
-                return bad(
-                    field,
-                    format!("{crop:?} does not fit in {image:?} downsampled by {d}"),
-                );
-            }
-        }
-        Ok(())
     }
 }
 
