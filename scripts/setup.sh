@@ -123,8 +123,27 @@ install_python_checks() {
   echo "$want" > "$stamp"
 }
 
+# zarr 2 for scripts/check_export.py, as diffusion_policy pins it (a folder of its own:
+# zarr 2 and zarr 3 cannot share one).
+PY_ZARR2_PACKAGES=("zarr==2.18.7" "numcodecs==0.15.1" "numpy==2.4.6")
+
+install_python_zarr2() {
+  local pydeps="$repo/.pydeps-zarr2" stamp="$repo/.pydeps-zarr2/.cgp-packages" want="${PY_ZARR2_PACKAGES[*]}"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+    say "zarr 2 packages present in .pydeps-zarr2 ($want; nothing downloaded)"
+    return
+  fi
+  say "installing $want into .pydeps-zarr2 for scripts/check_export.py (your Python is untouched)"
+  rm -rf "$pydeps"
+  "$py" -m pip install --quiet --disable-pip-version-check --no-warn-script-location --root-user-action=ignore \
+    --target "$pydeps" "${PY_ZARR2_PACKAGES[@]}" \
+    || die "pip install --target .pydeps-zarr2 ${PY_ZARR2_PACKAGES[*]} failed (is PyPI reachable?)"
+  echo "$want" > "$stamp"
+}
+
 install_mujoco
 install_egl
 install_python_checks
+install_python_zarr2
 command -v cargo >/dev/null || say "cargo not found: install Rust with rustup (https://rustup.rs), toolchain >= 1.95"
 say "done"

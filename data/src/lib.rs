@@ -26,6 +26,7 @@
 
 mod episode;
 mod error;
+mod export_zarr2;
 mod layout;
 mod reader;
 mod schema;
@@ -35,6 +36,10 @@ mod zarr_io;
 
 pub use episode::{ArrayData, Episode};
 pub use error::{Error, Result};
+pub use export_zarr2::{
+    LOW_DIM_CHUNK_ELEMENTS, ZARR2_ACTION, ZARR2_EYE_IN_HAND_IMAGE, ZARR2_TIMESTAMP, Zarr2Summary,
+    export_zarr2,
+};
 pub use reader::{ArrayInfo, Dataset};
 pub use schema::{ArraySpec, DType, DatasetSchema};
 pub use writer::DatasetWriter;

@@ -1,0 +1,118 @@
+//! `cgp export --format zarr2` writes a copy that zarr 2 reads the way diffusion_policy's
+//! `ReplayBuffer` does, equal to the source array for array (checked from Python by
+//! `scripts/check_export.py`), and `cgp info` describes a dataset.
+
+mod common;
+
+use common::{arg, cgp, collect_tiny, scratch};
+
+#[test]
+fn a_zarr2_export_reads_back_with_zarr_2_equal_to_its_source() {
+    let dir = scratch("export", "zarr2");
+    let data = dir.join("data");
+    collect_tiny("box-flip", 2, &data);
+    let out = dir.join("dp");
+    let (ok, text) = cgp(&[
+        "export",
+        "--data",
+        arg(&data),
+        "--format",
+        "zarr2",
+        "--out",
+        arg(&out),
+        "--json",
+    ]);
+    assert!(ok, "{text}");
+    let summary: serde_json::Value = serde_json::from_str(&text).expect("JSON summary");
+    assert_eq!(summary["episodes"], 2, "{text}");
+    assert_eq!(summary["keys"]["data/action"], "data/target", "{text}");
+    assert_eq!(
+        summary["keys"]["data/robot0_eye_in_hand_image"], "data/wristview_image",
+        "{text}"
+    );
+    // what zarr 2 needs to see a group and an array
+    assert!(out.join(".zgroup").is_file() && out.join("data/action/.zarray").is_file());
+    assert!(
+        !dir.read_dir().expect("dir").any(|e| e
+            .expect("entry")
+            .file_name()
+            .to_string_lossy()
+            .contains(".tmp-")),
+        "no temporary left"
+    );
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_export.py");
+    let check = std::process::Command::new("python3")
+        .args([script, "--dataset", arg(&data), "--zarr2", arg(&out)])
+        .output()
+        .expect("python3 runs");
+    let report = format!(
+        "{}{}",
+        String::from_utf8_lossy(&check.stdout),
+        String::from_utf8_lossy(&check.stderr)
+    );
+    assert!(check.status.success(), "check_export.py failed:\n{report}");
+    assert!(
+        report.contains("zarr 2.") && report.ends_with("ok\n"),
+        "{report}"
+    );
+    // a second export to the same folder is refused by name, the first left as it was
+    let (ok, text) = cgp(&[
+        "export",
+        "--data",
+        arg(&data),
+        "--format",
+        "zarr2",
+        "--out",
+        arg(&out),
+    ]);
+    assert!(
+        !ok && text.contains(arg(&out)) && text.contains("already exists"),
+        "{text}"
+    );
+    // a changed chunk is caught: the check can fail
+    let tampered = dir.join("tampered");
+    common::copy_dir(&out, &tampered);
+    let first = tampered.join("data").join("state").join("0.0");
+    std::fs::copy(tampered.join("data").join("target").join("0.0"), &first).expect("chunk");
+    let check = std::process::Command::new("python3")
+        .args([script, "--dataset", arg(&data), "--zarr2", arg(&tampered)])
+        .output()
+        .expect("python3 runs");
+    assert!(
+        !check.status.success(),
+        "a tampered export must fail the check:\n{}",
+        String::from_utf8_lossy(&check.stdout)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn info_describes_a_dataset() {
+    let dir = scratch("export", "info");
+    let data = dir.join("data");
+    collect_tiny("box-flip", 2, &data);
+    let (ok, text) = cgp(&["info", "--data", arg(&data), "--json"]);
+    assert!(ok, "{text}");
+    let info: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    assert_eq!(info["task"], "box-flip");
+    assert_eq!(info["robot"], "ur5e_dg5f");
+    assert_eq!(info["episodes"], 2);
+    assert_eq!(info["data"]["data/tactile"]["shape"][1], 748, "{text}");
+    assert_eq!(
+        info["data"]["data/agentview_image"]["shape"][1], 24,
+        "{text}"
+    );
+    assert!(
+        info["bytes_on_disk"].as_u64().expect("bytes") > 10_000,
+        "{text}"
+    );
+    assert!(info["collection"].is_object(), "{text}");
+    let steps = info["steps"].as_u64().expect("steps");
+    assert_eq!(info["data"]["data/state"]["shape"][0].as_u64(), Some(steps));
+    let (ok, text) = cgp(&["info", "--data", arg(&data)]);
+    assert!(
+        ok && text.contains("box-flip") && text.contains("data/tactile"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
