@@ -42,7 +42,7 @@ pub enum Bench {
 #[derive(Debug, Args)]
 pub struct ControlBenchArgs {
     /// Robot to measure (default: every registered robot).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::choices::robot())]
     pub robot: Option<String>,
     /// Physics steps per repeat.
     #[arg(long, default_value_t = 2000)]

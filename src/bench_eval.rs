@@ -20,7 +20,7 @@ pub struct EvalBenchArgs {
     #[arg(long, required = true, value_delimiter = ',')]
     pub runs: Vec<PathBuf>,
     /// The task.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::choices::task())]
     pub task: String,
     /// Episodes per measurement.
     #[arg(long, default_value_t = 8)]

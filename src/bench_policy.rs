@@ -39,7 +39,7 @@ pub struct PolicyBenchArgs {
     #[arg(long, default_value = "cpu,paper", value_delimiter = ',')]
     pub profiles: Vec<String>,
     /// Methods, comma-separated.
-    #[arg(long, default_value = "cgp,dp-vt,dp-vm", value_delimiter = ',')]
+    #[arg(long, default_value = "cgp,dp-vt,dp-vm", value_delimiter = ',', value_parser = crate::choices::method())]
     pub methods: Vec<String>,
     /// Timed replannings per batch size; the median is reported.
     #[arg(long, default_value_t = 5)]
@@ -58,7 +58,7 @@ pub struct PolicyBenchArgs {
     #[arg(long)]
     pub threads: Option<usize>,
     /// Device: flex, or cuda / wgpu in builds with those features.
-    #[arg(long, default_value = "flex")]
+    #[arg(long, default_value = "flex", value_parser = crate::choices::device())]
     pub device: String,
     /// Print JSON.
     #[arg(long)]
@@ -380,7 +380,8 @@ fn child(args: &PolicyBenchArgs, profile: &str, method: &str) -> anyhow::Result<
     let out = cmd.output().context("running the benchmark child")?;
     if !out.status.success() {
         bail!(
-            "{profile}:{method}: {}",
+            "{profile}:{method}: the measuring process ended with {}: {}",
+            out.status,
             String::from_utf8_lossy(&out.stderr).trim()
         );
     }
@@ -408,6 +409,9 @@ pub fn run(args: &PolicyBenchArgs) -> anyhow::Result<ExitCode> {
     }
     if args.batches.contains(&0) {
         bail!("--batches: 0 is not a batch size");
+    }
+    if args.repeats == 0 {
+        bail!("--repeats 0: at least one measured run is needed");
     }
     let mut rows = Vec::new();
     for profile in &args.profiles {

@@ -5,7 +5,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use crate::{
-    bench, collect, demo, doctor, eval_cmd, record, replay, robots, sensors, tasks_cmd, train_cmd,
+    bench, collect, demo, doctor, eval_cmd, export, info, plot_cmd, record, replay, robots,
+    sensors, tasks_cmd, train_cmd,
 };
 
 /// cgp: Contact-Grounded Policy in MuJoCo, headless.
@@ -32,12 +33,18 @@ pub enum Command {
     Tasks(tasks_cmd::TasksArgs),
     /// Collect scripted demonstrations into a Zarr dataset, in parallel and deterministically.
     Collect(collect::CollectArgs),
-    /// Write a rerun recording of a stored demo episode.
+    /// Describe a dataset: episodes, steps, arrays, task settings, collection statistics.
+    Info(info::InfoArgs),
+    /// Write a dataset in a layout other tools read (zarr2: diffusion_policy's ReplayBuffer).
+    Export(export::ExportArgs),
+    /// Write a rerun recording or an animated GIF of a stored demo episode.
     Replay(replay::ReplayArgs),
     /// Write a rerun recording of a scripted scenario.
     Record(record::RecordArgs),
     /// Train a policy (cgp, dp-vt, dp-vm) on a collected dataset.
     Train(train_cmd::TrainArgs),
+    /// Plot a training run's loss curves as a PNG.
+    Plot(plot_cmd::PlotArgs),
     /// Roll trained policies out in the task, in parallel: success rates and
     /// contact-grounding metrics, deterministic, resumable and shardable.
     Eval(eval_cmd::EvalArgs),
@@ -45,6 +52,23 @@ pub enum Command {
     Merge(eval_cmd::MergeArgs),
     /// Run a benchmark and print the measured figures.
     Bench(bench::BenchArgs),
+    /// Print a shell completion script (e.g. `cgp completions bash > ~/.local/share/bash-completion/completions/cgp`).
+    Completions(CompletionsArgs),
+}
+
+/// Arguments of `cgp completions`.
+#[derive(Debug, clap::Args)]
+pub struct CompletionsArgs {
+    /// The shell.
+    #[arg(value_enum)]
+    pub shell: clap_complete::Shell,
+}
+
+/// Writes the completion script of `shell` to stdout.
+fn completions(args: &CompletionsArgs) -> anyhow::Result<ExitCode> {
+    let mut command = <Cli as clap::CommandFactory>::command();
+    clap_complete::generate(args.shell, &mut command, "cgp", &mut std::io::stdout());
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Parses the arguments, runs the command and maps errors to a non-zero exit status.
@@ -57,12 +81,16 @@ pub fn main() -> ExitCode {
         Command::Sensors(args) => sensors::run(&args),
         Command::Tasks(args) => tasks_cmd::run(&args),
         Command::Collect(args) => collect::run(&args),
+        Command::Info(args) => info::run(&args),
+        Command::Export(args) => export::run(&args),
         Command::Replay(args) => replay::run(&args),
         Command::Record(args) => record::run(&args),
         Command::Train(args) => train_cmd::run(&args),
+        Command::Plot(args) => plot_cmd::run(&args),
         Command::Eval(args) => eval_cmd::run(&args),
         Command::Merge(args) => eval_cmd::merge(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Completions(args) => completions(&args),
     };
     match result {
         Ok(code) => code,

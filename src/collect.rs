@@ -27,7 +27,7 @@ use crate::pool::{self, Flow};
 #[derive(Debug, Clone, Args)]
 pub struct CollectArgs {
     /// The task (see `cgp tasks`).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::choices::task())]
     pub task: String,
     /// Successful demos to collect (default: the paper's count for the task).
     #[arg(long)]
@@ -56,6 +56,9 @@ pub struct CollectArgs {
     /// No progress bar (one line per committed episode instead).
     #[arg(long)]
     pub quiet: bool,
+    /// Print the final summary as one JSON object on stdout (progress lines go to stderr).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The result of one attempt, sent from a worker.
@@ -127,17 +130,23 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     sink.finish(&report)?;
     let secs = started.elapsed().as_secs_f64();
-    println!(
-        "{}: {} successful demos of {} ({} attempts, demonstrator success rate {:.1} %) in {:.1} s with {workers} workers",
-        args.out.display(),
-        sink.num_episodes(),
-        spec.name,
-        report.attempts,
-        100.0 * report.success_rate(),
-        secs
-    );
-    for (kind, count) in &report.failure_kinds {
-        println!("  failed attempts ({kind}): {count}");
+    if args.json {
+        let summary = serde_json::json!({
+            "out": args.out,
+            "task": spec.name,
+            "episodes": sink.num_episodes(),
+            "wanted": episodes,
+            "attempts": report.attempts,
+            "successes": report.successes,
+            "success_rate": report.success_rate(),
+            "failure_kinds": report.failure_kinds,
+            "workers": workers,
+            "seed": args.seed,
+            "secs": secs,
+        });
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print_summary(args, &sink, spec.name, &report, secs, workers);
     }
     if sink.num_episodes() < episodes {
         bail!(
@@ -146,6 +155,28 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn print_summary(
+    args: &CollectArgs,
+    sink: &dataset_io::Sink,
+    task: &str,
+    report: &CollectReport,
+    secs: f64,
+    workers: usize,
+) {
+    println!(
+        "{}: {} successful demos of {} ({} attempts, demonstrator success rate {:.1} %) in {:.1} s with {workers} workers",
+        args.out.display(),
+        sink.num_episodes(),
+        task,
+        report.attempts,
+        100.0 * report.success_rate(),
+        secs
+    );
+    for (kind, count) in &report.failure_kinds {
+        println!("  failed attempts ({kind}): {count}");
+    }
 }
 
 fn progress_bar(args: &CollectArgs, episodes: usize, done: usize) -> ProgressBar {
@@ -210,7 +241,8 @@ fn commit(
         // the running report, so a resumed collection continues its counts
         sink.finish(report)?;
         if quiet {
-            println!(
+            // stderr, so that `--json` leaves stdout to its summary
+            eprintln!(
                 "demo {} from attempt {attempt} ({} steps)",
                 sink.num_episodes() - 1,
                 record.steps

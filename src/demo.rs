@@ -50,6 +50,10 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     let mut sim = Sim::from_xml_str(DEMO_MJCF).context("loading the demo scene")?;
     let bodies = OBJECTS.map(|name| sim.body_id(name));
     let bodies: Vec<BodyId> = bodies.into_iter().collect::<Result<_, _>>()?;
+    // The camera first: an image size the offscreen buffer cannot hold fails before any
+    // simulation.
+    let camera = sim.camera_id("agentview")?;
+    let mut cam = OffscreenCamera::new(&sim, View::Fixed(camera), args.width, args.height)?;
     let steps = (args.duration_secs / sim.timestep_secs()).round() as usize;
     let start = Instant::now();
     sim.step_n(steps).context("stepping the demo scene")?;
@@ -77,8 +81,6 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         );
     }
     println!("{at_rest}/{} objects at rest on the table", OBJECTS.len());
-    let camera = sim.camera_id("agentview")?;
-    let mut cam = OffscreenCamera::new(&sim, View::Fixed(camera), args.width, args.height)?;
     cam.render(&mut sim)?;
     if let Some(dir) = args.png.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

@@ -26,7 +26,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub last: Option<usize>,
     /// The task (see `cgp tasks`); its robot and tactile sensing must be the run's.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::choices::task())]
     pub task: String,
     /// Episodes per checkpoint.
     #[arg(long, default_value_t = 50)]
@@ -57,11 +57,15 @@ pub struct EvalArgs {
     /// Episodes in the recording (with --rrd; default 3).
     #[arg(long, requires = "rrd")]
     pub record: Option<usize>,
+    /// Write the first K episodes as GIFs (agent view, wrist view, tactile panel; a green
+    /// band under a success, a red one under a failure) to OUT/video/episode_N.gif.
+    #[arg(long, value_name = "K")]
+    pub video: Option<usize>,
     /// Continue an interrupted eval in --out (a missing or empty --out starts fresh).
     #[arg(long)]
     pub resume: bool,
     /// Policy device: flex (CPU), or cuda / wgpu in builds with those features.
-    #[arg(long, default_value = "flex")]
+    #[arg(long, default_value = "flex", value_parser = crate::choices::device())]
     pub device: String,
     /// No progress bar.
     #[arg(long)]
@@ -109,6 +113,10 @@ struct Progress {
     successes: usize,
     seen: usize,
     recorder: Option<EvalRecorder>,
+    /// The recording's episode count, when the traces are also for `--video`.
+    rrd_episodes: usize,
+    /// `(folder, K)` of `--video K`.
+    video: Option<(PathBuf, usize)>,
     quiet: bool,
 }
 
@@ -139,8 +147,16 @@ impl Observer for Progress {
     }
 
     fn trace(&mut self, trace: EpisodeTrace) -> anyhow::Result<()> {
+        if let Some((dir, k)) = &self.video {
+            if trace.index < *k as u64 {
+                let path = dir.join(format!("episode_{}.gif", trace.index));
+                crate::video::write_trace_gif(&trace, &path)?;
+            }
+        }
         if let Some(r) = &mut self.recorder {
-            r.log(&trace)?;
+            if trace.index < self.rrd_episodes as u64 {
+                r.log(&trace)?;
+            }
         }
         Ok(())
     }
@@ -225,7 +241,8 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         args.record.unwrap_or(3)
     } else {
         0
-    };
+    }
+    .max(args.video.unwrap_or(0));
     let config = EvalConfig {
         run_dir: args.run.clone(),
         checkpoints: checkpoints.clone(),
@@ -292,6 +309,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         successes: 0,
         seen: 0,
         recorder,
+        rrd_episodes: if args.rrd.is_some() {
+            args.record.unwrap_or(3)
+        } else {
+            0
+        },
+        video: args.video.map(|k| (out.join("video"), k)),
         quiet: args.quiet,
     };
     let finished = eval::run(&prepared, &out, args.resume, &mut progress)?;

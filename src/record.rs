@@ -34,7 +34,7 @@ pub enum Recording {
 #[derive(Debug, Args)]
 pub struct PressArgs {
     /// The robot.
-    #[arg(long, default_value = "ur5e_dg5f")]
+    #[arg(long, default_value = "ur5e_dg5f", value_parser = crate::choices::robot())]
     pub robot: String,
     /// Output .rrd path (default: out/press_<robot>.rrd).
     #[arg(long)]

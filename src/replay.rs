@@ -27,6 +27,7 @@ use crate::viz;
 
 /// Arguments of `cgp replay`.
 #[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("output").required(true).multiple(true).args(["rrd", "gif"])))]
 pub struct ReplayArgs {
     /// The dataset folder written by `cgp collect`.
     #[arg(long)]
@@ -34,9 +35,12 @@ pub struct ReplayArgs {
     /// Episode index (0-based).
     #[arg(long)]
     pub episode: usize,
-    /// Output .rrd path.
+    /// Output .rrd path (a rerun recording).
     #[arg(long)]
-    pub rrd: PathBuf,
+    pub rrd: Option<PathBuf>,
+    /// Output animated GIF: agent view, wrist view and the tactile panel side by side.
+    #[arg(long)]
+    pub gif: Option<PathBuf>,
 }
 
 /// The columns of one episode.
@@ -76,12 +80,29 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
     let robot = robot_spec(&robot_name)
         .map_err(|e| anyhow::anyhow!("{}: attribute robot: {e}", args.data.display()))?;
     let cols = read_columns(&ds, ds.episode_range(args.episode)?)?;
-    if let Some(dir) = args.rrd.parent().filter(|d| !d.as_os_str().is_empty()) {
+    if let Some(gif) = &args.gif {
+        let fps = ds
+            .attrs()
+            .get("rates")
+            .and_then(|r| r.get("policy_hz"))
+            .and_then(serde_json::Value::as_f64)
+            .unwrap_or(5.0);
+        let frames = write_gif(gif, &cols, fps)?;
+        println!(
+            "wrote {} ({frames} frames at {fps} Hz, {:.0} kB)",
+            gif.display(),
+            std::fs::metadata(gif).map_or(0.0, |m| m.len() as f64 / 1e3)
+        );
+    }
+    let Some(rrd) = &args.rrd else {
+        return Ok(ExitCode::SUCCESS);
+    };
+    if let Some(dir) = rrd.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let rec = rerun::RecordingStreamBuilder::new("cgp_replay")
-        .save(&args.rrd)
-        .with_context(|| format!("writing {}", args.rrd.display()))?;
+        .save(rrd)
+        .with_context(|| format!("writing {}", rrd.display()))?;
     let summary = format!(
         "dataset {}\nepisode {} of {n}\n{}",
         args.data.display(),
@@ -96,7 +117,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
     rec.flush_blocking().context("flushing the recording")?;
     println!(
         "wrote {} ({} steps, {:.1} s of episode {} of {})",
-        args.rrd.display(),
+        rrd.display(),
         cols.steps,
         cols.time.last().copied().unwrap_or(0.0),
         args.episode,
@@ -104,9 +125,27 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
     );
     println!(
         "open it with the matching viewer: pip install rerun-sdk==0.36.0 && rerun {}",
-        args.rrd.display()
+        rrd.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The episode as an animated GIF (see [`crate::video`]); the number of frames.
+fn write_gif(path: &std::path::Path, cols: &Columns, fps: f64) -> anyhow::Result<usize> {
+    let frames = crate::video::episode_frames(&crate::video::EpisodeView {
+        steps: cols.steps,
+        images: &cols.images,
+        height: cols.height,
+        width: cols.width,
+        tactile: &cols.tactile,
+        outcome: None,
+    })?;
+    let first = frames.first().context("the episode has no steps")?;
+    let mut gif = crate::video::GifWriter::create(path, first.width, first.height, fps)?;
+    for f in &frames {
+        gif.frame(f)?;
+    }
+    Ok(frames.len())
 }
 
 fn read_columns(ds: &Dataset, range: Range<usize>) -> anyhow::Result<Columns> {

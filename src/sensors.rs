@@ -13,7 +13,7 @@ use serde_json::json;
 #[derive(Debug, Args)]
 pub struct SensorsArgs {
     /// The robot.
-    #[arg(long, default_value = "ur5e_dg5f")]
+    #[arg(long, default_value = "ur5e_dg5f", value_parser = crate::choices::robot())]
     pub robot: String,
     /// Print JSON (with every taxel's position, normal and frame for the array).
     #[arg(long)]

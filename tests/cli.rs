@@ -195,7 +195,7 @@ fn bench_control_measures_a_ratio_and_rejects_unknown_robots() {
     let (output, _, stderr) = run(&mut cgp(&["bench", "control", "--robot", "ur10"]));
     assert!(!output.status.success());
     assert!(
-        stderr.contains("available robots: ur5e_dg5f, panda_allegro"),
+        stderr.contains("ur10") && stderr.contains("[possible values: ur5e_dg5f, panda_allegro]"),
         "{stderr}"
     );
 }
