@@ -200,7 +200,10 @@ fn draw_stage<DB: DrawingBackend>(
     chart
         .configure_mesh()
         .x_desc("step")
-        .y_desc("loss")
+        .y_desc("loss (log scale)")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.3}"))
+        .y_labels(8)
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| e.to_string())?;

@@ -456,12 +456,27 @@ fn a_recording_is_written_for_the_first_episodes() {
     let (ok, text) = eval(
         &r.cgp,
         &dir.join("e"),
-        &["--episodes", "2", "--rrd", arg(&rrd), "--record", "1"],
+        &[
+            "--episodes",
+            "2",
+            "--rrd",
+            arg(&rrd),
+            "--record",
+            "1",
+            "--video",
+            "2",
+        ],
     );
     assert!(ok, "{text}");
     assert!(text.contains("recording:"), "{text}");
     let size = std::fs::metadata(&rrd).expect("rrd written").len();
     assert!(size > 100_000, "{size} bytes");
+    // --video 2: both episodes as GIFs, though the recording holds one
+    for k in 0..2 {
+        let gif = read(&dir.join("e").join("video").join(format!("episode_{k}.gif")));
+        assert_eq!(&gif[..6], b"GIF89a", "episode {k}");
+        assert!(gif.len() > 5_000, "episode {k}: {} bytes", gif.len());
+    }
 }
 
 /// One scripted demonstration, replayed: per step its state, tactile and applied target.
@@ -663,8 +678,16 @@ fn a_digit360_cgp_run_trains_and_evaluates() {
         arg(&rrd),
         "--record",
         "1",
+        "--video",
+        "1",
     ]);
     assert!(ok, "{text}");
+    let gif = read(&out.join("video").join("episode_0.gif"));
+    assert_eq!(&gif[..6], b"GIF89a", "a Digit360 episode's video");
+    assert!(
+        !out.join("video").join("episode_1.gif").exists(),
+        "--video 1"
+    );
     let s: serde_json::Value =
         serde_json::from_slice(&read(&out.join("summary.json"))).expect("json");
     let g = &s["grounding"];

@@ -1,6 +1,7 @@
 //! `cgp export --format zarr2` writes a copy that zarr 2 reads the way diffusion_policy's
 //! `ReplayBuffer` does, equal to the source array for array (checked from Python by
-//! `scripts/check_export.py`), and `cgp info` describes a dataset.
+//! `scripts/check_export.py`); `cgp info` describes a dataset and `cgp replay --gif`
+//! writes an episode as a GIF.
 
 mod common;
 
@@ -12,6 +13,9 @@ fn a_zarr2_export_reads_back_with_zarr_2_equal_to_its_source() {
     let data = dir.join("data");
     collect_tiny("box-flip", 2, &data);
     let out = dir.join("dp");
+    // what a killed export left is removed
+    let stale = dir.join(".dp.tmp-1");
+    std::fs::create_dir_all(stale.join("data")).expect("stale");
     let (ok, text) = cgp(&[
         "export",
         "--data",
@@ -112,6 +116,35 @@ fn info_describes_a_dataset() {
     let (ok, text) = cgp(&["info", "--data", arg(&data)]);
     assert!(
         ok && text.contains("box-flip") && text.contains("data/tactile"),
+        "{text}"
+    );
+    // the first episode as a GIF: one frame a stored step
+    let gif = dir.join("ep0.gif");
+    let (ok, text) = cgp(&[
+        "replay",
+        "--data",
+        arg(&data),
+        "--episode",
+        "0",
+        "--gif",
+        arg(&gif),
+    ]);
+    assert!(ok && text.contains("frames at 5 Hz"), "{text}");
+    assert_eq!(&std::fs::read(&gif).expect("gif")[..6], b"GIF89a");
+    let shown: u64 = text
+        .split(" (")
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("frame count");
+    let fewest = info["episode_steps"]["min"].as_u64().expect("steps");
+    assert!(
+        shown >= fewest,
+        "{shown} frames for at least {fewest} steps"
+    );
+    let (ok, text) = cgp(&["replay", "--data", arg(&data), "--episode", "0"]);
+    assert!(
+        !ok && text.contains("--rrd") && text.contains("--gif"),
         "{text}"
     );
     let _ = std::fs::remove_dir_all(&dir);

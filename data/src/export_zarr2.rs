@@ -18,8 +18,9 @@
 //! elements per chunk; axis 0 only, `"."` separators, C order. Compressor: numcodecs
 //! `gzip` (level 3), which zarr 2 reads out of the box.
 //!
-//! The copy is written into `OUT.tmp-<pid>` and renamed into place when complete, so an
-//! interrupted export leaves no half-written `OUT`.
+//! The copy is written into `.OUT.tmp-<pid>` beside `OUT` and renamed into place when
+//! complete, so an interrupted export leaves no half-written `OUT`; the next export to
+//! `OUT` removes what a killed one left.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -203,8 +204,18 @@ pub fn export_zarr2(dataset: &Dataset, out: &Path) -> Result<Zarr2Summary> {
     let name = out
         .file_name()
         .map_or_else(|| "export".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = out.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&tmp);
+    // a killed export's temporaries (any process's) go first
+    let stale = format!(".{name}.tmp-");
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    for entry in std::fs::read_dir(parent).into_iter().flatten().flatten() {
+        if entry.file_name().to_string_lossy().starts_with(&stale) {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
+    let tmp = out.with_file_name(format!("{stale}{}", std::process::id()));
     let mut w = Writer {
         root: tmp.clone(),
         bytes: 0,
