@@ -36,6 +36,8 @@ pub enum Bench {
     Policy(crate::bench_policy::PolicyBenchArgs),
     /// Closed-loop evaluation throughput (episodes per hour) and where the time goes.
     Eval(crate::bench_eval::EvalBenchArgs),
+    /// Re-encode a dataset with each chunk codec: write time, size, read time.
+    Dataset(crate::bench_dataset::DatasetBenchArgs),
 }
 
 /// Arguments of `cgp bench control`.
@@ -75,6 +77,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         Bench::Sensors(a) => crate::bench_sensors::run(a),
         Bench::Policy(a) => crate::bench_policy::run(a),
         Bench::Eval(a) => crate::bench_eval::run(a),
+        Bench::Dataset(a) => crate::bench_dataset::run(a),
     }
 }
 

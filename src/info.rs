@@ -23,7 +23,10 @@ pub struct InfoArgs {
 }
 
 /// Bytes of every file under `root`.
-fn size_on_disk(root: &Path) -> std::io::Result<u64> {
+///
+/// # Errors
+/// A folder that cannot be read.
+pub fn size_on_disk(root: &Path) -> std::io::Result<u64> {
     let mut total = 0;
     let mut stack = vec![root.to_owned()];
     while let Some(dir) = stack.pop() {

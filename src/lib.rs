@@ -2,6 +2,7 @@
 //! together. Only this package sees both cgp-tasks and cgp-policy.
 
 pub mod bench;
+pub mod bench_dataset;
 pub mod bench_eval;
 pub mod bench_policy;
 pub mod bench_sensors;

@@ -1,6 +1,7 @@
 //! PNG loss curves of a training run: one panel per stage (`loss_<stage>.jsonl`, in the
-//! order the stages ran), the loss of every step in a light line and its moving mean over
-//! [`SMOOTH_STEPS`] steps in a dark one, on a log axis. Drawn with plotters into an RGB
+//! order the stages ran), the loss of every step in a light line and its centred moving
+//! mean over [`SMOOTH_STEPS`] steps in a dark one, on a log axis when the loss spans more
+//! than [`LOG_AXIS_ABOVE`]×. Drawn with plotters into an RGB
 //! buffer and written with the `png` crate; the labels use an embedded ASCII subset of
 //! DejaVu Sans (`assets/fonts/`), so no system font is needed on a headless machine.
 
@@ -109,20 +110,22 @@ pub fn read_curves(run: &Path) -> Result<Vec<StageCurve>, PlotError> {
     Ok(out)
 }
 
-/// The trailing moving mean of `values` over `width` points.
+/// The centred moving mean of `values` over `width` points (the window shrinks to fit at
+/// either end).
 #[must_use]
 pub fn moving_mean(values: &[f64], width: usize) -> Vec<f64> {
-    let w = width.max(1);
-    let mut sum = 0.0;
-    let mut out = Vec::with_capacity(values.len());
-    for (i, v) in values.iter().enumerate() {
-        sum += v;
-        if i >= w {
-            sum -= values[i - w];
-        }
-        out.push(sum / (i + 1).min(w) as f64);
+    let half = width.max(1) / 2;
+    let mut prefix = Vec::with_capacity(values.len() + 1);
+    prefix.push(0.0);
+    for v in values {
+        prefix.push(prefix.last().copied().unwrap_or(0.0) + v);
     }
-    out
+    (0..values.len())
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(half), (i + half + 1).min(values.len()));
+            (prefix[b] - prefix[a]) / (b - a) as f64
+        })
+        .collect()
 }
 
 fn draw_err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
@@ -176,61 +179,126 @@ fn draw_stage<DB: DrawingBackend>(
     let lo = finite.clone().fold(f64::INFINITY, f64::min);
     let hi = finite.fold(f64::NEG_INFINITY, f64::max);
     let (lo, hi) = if lo.is_finite() && hi > lo {
-        (lo * 0.9, hi * 1.1)
+        (lo, hi)
     } else {
         (lo.max(1e-6) * 0.5, lo.max(1e-6) * 2.0)
     };
     let x0 = steps.first().copied().unwrap_or(0.0);
     let x1 = steps.last().copied().unwrap_or(1.0).max(x0 + 1.0);
     let last = curve.records.last().map_or(0.0, |r| r.loss);
+    let head = |v: &[f64]| {
+        v.iter().take(SMOOTH_STEPS).sum::<f64>() / v.len().clamp(1, SMOOTH_STEPS) as f64
+    };
+    let tail = |v: &[f64]| {
+        let n = v.len().clamp(1, SMOOTH_STEPS);
+        v.iter().rev().take(n).sum::<f64>() / n as f64
+    };
     let caption = format!(
-        "{title}: {} stage, {} steps, loss {:.4} -> {:.4} (mean of the last {SMOOTH_STEPS})",
+        "{title}: {} stage, {} steps, loss {:.4} -> {:.4} (means of the first and last {SMOOTH_STEPS})",
         curve.name,
         curve.records.len(),
-        smooth.first().copied().unwrap_or(last),
-        smooth.last().copied().unwrap_or(last),
+        if losses.is_empty() {
+            last
+        } else {
+            head(&losses)
+        },
+        if losses.is_empty() {
+            last
+        } else {
+            tail(&losses)
+        },
     );
-    let mut chart = ChartBuilder::on(area)
-        .caption(caption, ("sans-serif", 16))
-        .margin(10)
-        .x_label_area_size(32)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x0..x1, (lo..hi).log_scale())
-        .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc("step")
-        .y_desc("loss (log scale)")
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .y_label_formatter(&|y| format!("{y:.3}"))
-        .y_labels(8)
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(|e| e.to_string())?;
-    let light = RGBColor(150, 180, 230);
-    chart
-        .draw_series(LineSeries::new(
-            steps.iter().copied().zip(losses.iter().copied()),
-            &light,
-        ))
-        .map_err(|e| e.to_string())?
-        .label("train loss, every step")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], light));
-    chart
-        .draw_series(LineSeries::new(
-            steps.iter().copied().zip(smooth.iter().copied()),
-            BLUE.stroke_width(2),
-        ))
-        .map_err(|e| e.to_string())?
-        .label(format!("moving mean, {SMOOTH_STEPS} steps"))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(|e| e.to_string())
+    let builder = |area| {
+        let mut b = ChartBuilder::on(area);
+        b.caption(caption.clone(), ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(32)
+            .y_label_area_size(64);
+        b
+    };
+    let series = Series {
+        steps: &steps,
+        losses: &losses,
+        smooth: &smooth,
+    };
+    // a log axis when the loss spans more than a decade and a half; else a linear one
+    if hi / lo > LOG_AXIS_ABOVE {
+        let mut chart = builder(area)
+            .build_cartesian_2d(x0..x1, (lo * 0.9..hi * 1.1).log_scale())
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("step")
+            .y_desc("loss (log scale)")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.3}"))
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        series.draw(&mut chart)
+    } else {
+        let pad = 0.05 * (hi - lo);
+        let mut chart = builder(area)
+            .build_cartesian_2d(x0..x1, (lo - pad).max(0.0)..hi + pad)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("step")
+            .y_desc("loss")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.3}"))
+            .y_labels(8)
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        series.draw(&mut chart)
+    }
+}
+
+/// Above this max / min ratio of a stage's loss its axis is logarithmic.
+const LOG_AXIS_ABOVE: f64 = 30.0;
+
+/// A stage's points.
+struct Series<'a> {
+    steps: &'a [f64],
+    losses: &'a [f64],
+    smooth: &'a [f64],
+}
+
+impl Series<'_> {
+    fn draw<'a, DB, Y>(
+        &self,
+        chart: &mut ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, Y>>,
+    ) -> Result<(), String>
+    where
+        DB: DrawingBackend + 'a,
+        Y: Ranged<ValueType = f64>,
+    {
+        let light = RGBColor(150, 180, 230);
+        chart
+            .draw_series(LineSeries::new(
+                self.steps.iter().copied().zip(self.losses.iter().copied()),
+                light,
+            ))
+            .map_err(|e| e.to_string())?
+            .label("train loss, every step")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], light));
+        chart
+            .draw_series(LineSeries::new(
+                self.steps.iter().copied().zip(self.smooth.iter().copied()),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(|e| e.to_string())?
+            .label(format!("centred moving mean, {SMOOTH_STEPS} steps"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(|e| e.to_string())
+    }
 }
 
 /// Writes an RGB buffer as a PNG.
@@ -263,8 +331,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_moving_mean_trails_its_window() {
-        assert_eq!(moving_mean(&[2.0, 4.0, 6.0, 8.0], 2), [2.0, 3.0, 5.0, 7.0]);
+    fn the_moving_mean_is_centred() {
+        assert_eq!(moving_mean(&[2.0, 4.0, 6.0, 8.0], 2), [3.0, 4.0, 6.0, 7.0]);
         assert_eq!(moving_mean(&[1.0], 50), [1.0]);
     }
 

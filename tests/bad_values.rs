@@ -404,6 +404,25 @@ fn bad_arguments_of_every_subcommand_are_named_without_a_panic() {
             &[missing],
         ),
         row(&["merge", missing, "--out", o], &[missing]),
+        // plot, info, export, completions
+        row(&["plot", "--run", missing], &[missing]),
+        row(&["plot", "--run", d], &["no loss_<stage>.jsonl"]),
+        row(&["info", "--data", missing], &[missing]),
+        row(&["info", "--data", corrupt], &["episode_ends"]),
+        row(
+            &["export", "--data", d, "--format", "lerobot", "--out", o],
+            &["lerobot", "zarr2"],
+        ),
+        row(
+            &["export", "--data", d, "--format", "zarr2", "--out", d],
+            &["already exists"],
+        ),
+        row(
+            &["export", "--data", corrupt, "--format", "zarr2", "--out", o],
+            &["episode_ends"],
+        ),
+        row(&["completions", "tcsh"], &["tcsh", "bash"]),
+        row(&["bench", "dataset", "--data", missing], &[missing]),
         // bench
         row(&["bench", "control", "--robot", "nope"], &["nope"]),
         row(&["bench", "control", "--steps", "0"], &["--steps"]),

@@ -805,5 +805,13 @@ fn a_finished_run_extends_with_more_steps_and_resumes_from_a_chosen_checkpoint()
     let (ok, text) = train("cgp", &run, &profile, &["--resume", "--steps", "5"]);
     assert!(ok, "{text}");
     assert_eq!(logged_steps(&run, "diffusion"), (1..=5).collect::<Vec<_>>());
+    // its loss curves: one panel a stage, in the order they ran
+    let (ok, text) = cgp(&["plot", "--run", s(&run)]);
+    assert!(
+        ok && text.contains("vae (2 steps), mapping (2 steps), diffusion (5 steps)"),
+        "{text}"
+    );
+    let png = std::fs::read(run.join("loss.png")).expect("loss.png");
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let _ = std::fs::remove_dir_all(&dir);
 }

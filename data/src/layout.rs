@@ -14,7 +14,7 @@ use crate::zarr_io::{self, ZArray};
 use crate::{EPISODE_ENDS, FORMAT, FORMAT_VERSION};
 
 /// Root attribute entries the crate writes; callers may not set them.
-pub(crate) const RESERVED_ATTRS: [&str; 3] = ["format", "format_version", "schema"];
+pub const RESERVED_ATTRS: [&str; 3] = ["format", "format_version", "schema"];
 
 /// The store path of `data/<key>` or `meta/<key>`.
 pub(crate) fn array_path(group: &str, key: &str) -> String {

@@ -9,7 +9,8 @@
 //! PATH/meta/<key>             optional per-episode arrays declared in the schema
 //! ```
 //! Arrays are chunked along axis 0 only (`chunk_steps` rows, full extent on the other axes)
-//! and compressed with the `gzip` codec, which Python `zarr` 3 reads out of the box.
+//! and compressed with the `zstd` codec ([`ChunkCodec::DEFAULT`]; `gzip` on request, and
+//! datasets written with it before still open), which Python `zarr` 3 reads out of the box.
 //!
 //! # Atomic append
 //! [`DatasetWriter::append_episode`] writes every `data/` array's new rows, then the other
@@ -40,9 +41,11 @@ pub use export_zarr2::{
     LOW_DIM_CHUNK_ELEMENTS, ZARR2_ACTION, ZARR2_EYE_IN_HAND_IMAGE, ZARR2_TIMESTAMP, Zarr2Summary,
     export_zarr2,
 };
+pub use layout::RESERVED_ATTRS;
 pub use reader::{ArrayInfo, Dataset};
 pub use schema::{ArraySpec, DType, DatasetSchema};
 pub use writer::DatasetWriter;
+pub use zarr_io::ChunkCodec;
 
 /// Value of the root attribute `format`.
 pub const FORMAT: &str = "cgp-replay-buffer";

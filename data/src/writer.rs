@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::layout::{self, array_path};
 use crate::schema::{ArraySpec, DatasetSchema};
 use crate::store::AtomicFsStore;
-use crate::zarr_io::{self, ZArray};
+use crate::zarr_io::{self, ChunkCodec, ZArray};
 
 /// Appends episodes to a dataset (see the crate docs for the commit protocol).
 pub struct DatasetWriter {
@@ -45,6 +45,20 @@ impl DatasetWriter {
         schema: DatasetSchema,
         attrs: serde_json::Value,
     ) -> Result<Self> {
+        Self::create_with_codec(path, schema, attrs, ChunkCodec::DEFAULT)
+    }
+
+    /// As [`Self::create`], with the chunks compressed by `codec` (readers need not know:
+    /// the codec is in each array's metadata).
+    ///
+    /// # Errors
+    /// As [`Self::create`].
+    pub fn create_with_codec(
+        path: impl AsRef<Path>,
+        schema: DatasetSchema,
+        attrs: serde_json::Value,
+        codec: ChunkCodec,
+    ) -> Result<Self> {
         let path = path.as_ref().to_owned();
         schema.validate()?;
         let root_attrs = layout::root_attrs(attrs, &schema)?;
@@ -55,7 +69,7 @@ impl DatasetWriter {
         let store = layout::open_store(&path)?;
         layout::create_groups(&store)?;
         let create = |group: &str, spec: &ArraySpec| {
-            zarr_io::create_array(&store, &array_path(group, &spec.key), spec)
+            zarr_io::create_array(&store, &array_path(group, &spec.key), spec, codec)
         };
         let data = schema
             .data

@@ -4,7 +4,7 @@
 use std::ops::Range;
 use std::sync::Arc;
 
-use zarrs::array::codec::GzipCodec;
+use zarrs::array::codec::{GzipCodec, ZstdCodec};
 use zarrs::array::data_type;
 use zarrs::array::{Array, ArrayBuilder, ArrayMetadata, ArraySubset, CodecOptions, FillValue};
 use zarrs::storage::ReadableStorageTraits;
@@ -17,8 +17,31 @@ use crate::store::AtomicFsStore;
 /// A zarrs array on the atomic filesystem store.
 pub(crate) type ZArray = Array<AtomicFsStore>;
 
-/// gzip level: a fair speed/size trade for images and floats; Python zarr reads it natively.
-const GZIP_LEVEL: u32 = 3;
+/// How chunks are compressed. Python zarr 3 reads both (numcodecs bundles zstd).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChunkCodec {
+    /// gzip at this level (1–9).
+    Gzip(u32),
+    /// zstd at this level (1–22).
+    Zstd(i32),
+}
+
+impl ChunkCodec {
+    /// What datasets are written with: zstd level 3. Measured by `cgp bench dataset` on a
+    /// 60-demo box-flip dataset against gzip 3 (the earlier default): 44 % smaller, a
+    /// third less write time, twice as fast to read in Rust, and read by Python zarr 3
+    /// (README, "Tasks, demonstrators and demo datasets").
+    pub const DEFAULT: Self = Self::Zstd(3);
+}
+
+impl std::fmt::Display for ChunkCodec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Gzip(l) => write!(f, "gzip level {l}"),
+            Self::Zstd(l) => write!(f, "zstd level {l}"),
+        }
+    }
+}
 
 /// Codec options: all chunks are stored, even all-zero ones, so that a missing chunk file is
 /// always an error (zarrs would otherwise skip fill-value chunks and read them back as zeros).
@@ -31,6 +54,7 @@ pub(crate) fn create_array(
     store: &Arc<AtomicFsStore>,
     path: &str,
     spec: &ArraySpec,
+    codec: ChunkCodec,
 ) -> Result<ZArray> {
     let name = path.trim_start_matches('/');
     let (dt, fill) = match spec.dtype {
@@ -45,9 +69,14 @@ pub(crate) fn create_array(
         .collect();
     let mut chunk = shape.clone();
     chunk[0] = spec.chunk_steps as u64;
-    let gzip = GzipCodec::new(GZIP_LEVEL).map_err(|e| Error::zarr(name, e))?;
+    let codec: Arc<dyn zarrs::array::BytesToBytesCodecTraits> = match codec {
+        ChunkCodec::Gzip(level) => {
+            Arc::new(GzipCodec::new(level).map_err(|e| Error::zarr(name, e))?)
+        }
+        ChunkCodec::Zstd(level) => Arc::new(ZstdCodec::new(level, false)),
+    };
     let array = ArrayBuilder::new(shape, chunk, dt, fill)
-        .bytes_to_bytes_codecs(vec![Arc::new(gzip)])
+        .bytes_to_bytes_codecs(vec![codec])
         .build(store.clone(), path)
         .map_err(|e| Error::zarr(name, e))?;
     array.store_metadata().map_err(|e| Error::zarr(name, e))?;

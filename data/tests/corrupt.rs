@@ -36,7 +36,11 @@ fn missing_chunk_fails_open_naming_array_and_chunk() {
 #[test]
 fn garbage_chunk_fails_read_naming_array_and_chunk() {
     let path = dataset("garbage-chunk");
-    std::fs::write(tactile_chunk(&path, 3), b"this is not gzip data at all").unwrap();
+    std::fs::write(
+        tactile_chunk(&path, 3),
+        b"this is not compressed data at all",
+    )
+    .unwrap();
     let ds = Dataset::open(&path).unwrap();
     // Episode 0 (rows 0..3, chunk 0) is intact; episode 2 (rows 8..15) touches chunk 3.
     ds.read_episode(0).unwrap();

@@ -59,3 +59,41 @@ fn python_zarr_reads_the_dataset() {
         String::from_utf8_lossy(&out.stdout).contains("data/tactile: missing chunk file(s) [2]")
     );
 }
+
+/// Both codecs round-trip, each is named in the arrays' metadata, and Python zarr 3 reads
+/// both: a dataset written with gzip (the default before zstd) still opens.
+#[test]
+fn gzip_and_zstd_datasets_read_back_equal_in_rust_and_python() {
+    for (name, codec, id) in [
+        ("codec-gzip", cgp_data::ChunkCodec::Gzip(3), "\"gzip\""),
+        ("codec-zstd", cgp_data::ChunkCodec::Zstd(3), "\"zstd\""),
+    ] {
+        let path = common::tmp(name);
+        let mut w = cgp_data::DatasetWriter::create_with_codec(
+            &path,
+            common::schema(),
+            common::attrs(),
+            codec,
+        )
+        .unwrap();
+        let episodes = [common::episode(1, 4), common::episode(2, 6)];
+        for e in &episodes {
+            w.append_episode(e).unwrap();
+        }
+        drop(w);
+        let meta = std::fs::read_to_string(path.join("data/tactile/zarr.json")).unwrap();
+        assert!(meta.contains(id), "{name}: {meta}");
+        let ds = cgp_data::Dataset::open(&path).unwrap();
+        for (k, e) in episodes.iter().enumerate() {
+            assert_eq!(&ds.read_episode(k).unwrap(), e, "{name} episode {k}");
+        }
+        if python_has_zarr() {
+            let out = run_check(&path);
+            assert!(
+                out.status.success(),
+                "{name}: {}",
+                String::from_utf8_lossy(&out.stdout)
+            );
+        }
+    }
+}
