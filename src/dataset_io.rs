@@ -204,10 +204,19 @@ impl Sink {
             .as_i64()
             .and_then(|a| a.last().copied())
             .map_or(0, |a| a.unsigned_abs() + 1);
-        let report = existing
+        let report: Option<CollectReport> = existing
             .attrs()
             .get(COLLECTION_ATTR)
             .and_then(|v| serde_json::from_value(v.clone()).ok());
+        // A run that ended (it gave up at --max-attempts) stored the failed attempts after
+        // its last demo in its report: those attempts are not run again (each would fail
+        // the same way, from the same seed), so their failures are not counted twice.
+        let next_attempt = match &report {
+            Some(r) if r.successes == existing.num_episodes() as u64 => {
+                next_attempt.max(r.attempts)
+            }
+            _ => next_attempt,
+        };
         Ok(Self {
             writer,
             next_attempt,

@@ -10,7 +10,7 @@ use cgp_data::Dataset;
 
 mod common;
 
-use common::{cgp, differing, files, killed_after, lcg};
+use common::{arg, cgp, differing, files, killed_after, lcg};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("collect", name)
@@ -267,5 +267,50 @@ fn bad_input_is_refused_by_name() {
         names.contains(&"box-flip") && names.contains(&"egg"),
         "{names:?}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A collection that gave up at `--max-attempts` and is resumed with a higher limit ends
+/// as the run given that limit from the start: its failed attempts after the last demo are
+/// not run, nor counted, twice. (Seed 0: attempt 13 of box-flip times out.)
+#[test]
+fn a_collection_that_gave_up_resumes_without_counting_its_failures_twice() {
+    let dir = scratch("gave-up");
+    let small = [
+        "--camera-height",
+        "24",
+        "--camera-width",
+        "32",
+        "--seed",
+        "0",
+    ];
+    let straight = dir.join("straight");
+    let mut extra = small.to_vec();
+    extra.extend(["--max-attempts", "15"]);
+    collect("box-flip", "14", &straight, "2", &extra);
+    let resumed = dir.join("resumed");
+    let mut first = small.to_vec();
+    first.extend(["--max-attempts", "14", "--out", arg(&resumed)]);
+    let mut args = vec![
+        "collect",
+        "--task",
+        "box-flip",
+        "--episodes",
+        "14",
+        "--quiet",
+    ];
+    args.extend(first);
+    let (ok, text) = cgp(&args);
+    assert!(!ok && text.contains("raise --max-attempts"), "{text}");
+    let mut again = small.to_vec();
+    again.extend(["--max-attempts", "15", "--resume"]);
+    let text = collect("box-flip", "14", &resumed, "2", &again);
+    let ds = Dataset::open(&resumed).expect("opens");
+    let report = &ds.attrs()["collection"];
+    assert_eq!(report["attempts"], 15, "{report}\n{text}");
+    assert_eq!(report["failure_kinds"]["timeout"], 1, "{report}");
+    let (want, got) = (files(&straight), files(&resumed));
+    let differ = differing(&want, &got);
+    assert!(differ.is_empty(), "{differ:?} differ from the straight run");
     let _ = std::fs::remove_dir_all(&dir);
 }
