@@ -54,7 +54,9 @@ fn array_vae_overfits_eight_contact_patterns() {
     let x = patterns(&device);
     let before = recon_mse(&vae, &x);
     let mut optim = AdamWConfig::new().with_weight_decay(1e-6).init();
-    let steps = 120;
+    // 300 steps at 1e-3: 107x on an AVX-512 machine. (120 steps at 3e-3 gave 62x on an
+    // AVX2 one but bounced on a plateau at 8.9x on AVX-512, where gemm rounds otherwise.)
+    let steps = 300;
     for step in 0..steps {
         let loss = vae.loss(x.clone(), &mut SplitMix64::new(step));
         if step % 20 == 0 {
@@ -62,7 +64,7 @@ fn array_vae_overfits_eight_contact_patterns() {
             eprintln!("step {step}: recon {:.5}", v[0]);
         }
         let grads = GradientsParams::from_grads(loss.total.backward(), &vae);
-        vae = optim.step(3e-3, vae, grads);
+        vae = optim.step(1e-3, vae, grads);
     }
     let after = recon_mse(&vae, &x);
     eprintln!(
