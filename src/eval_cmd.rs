@@ -237,12 +237,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
     let workers = args
         .workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
-    let record = if args.rrd.is_some() {
+    let rrd_episodes = if args.rrd.is_some() {
         args.record.unwrap_or(3)
     } else {
         0
-    }
-    .max(args.video.unwrap_or(0));
+    };
+    let record = rrd_episodes.max(args.video.unwrap_or(0));
     let config = EvalConfig {
         run_dir: args.run.clone(),
         checkpoints: checkpoints.clone(),
@@ -309,11 +309,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         successes: 0,
         seen: 0,
         recorder,
-        rrd_episodes: if args.rrd.is_some() {
-            args.record.unwrap_or(3)
-        } else {
-            0
-        },
+        rrd_episodes,
         video: args.video.map(|k| (out.join("video"), k)),
         quiet: args.quiet,
     };

@@ -86,7 +86,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
             .get("rates")
             .and_then(|r| r.get("policy_hz"))
             .and_then(serde_json::Value::as_f64)
-            .unwrap_or(5.0);
+            .unwrap_or(crate::video::DEFAULT_FPS);
         let frames = write_gif(gif, &cols, fps)?;
         println!(
             "wrote {} ({frames} frames at {fps} Hz, {:.0} kB)",
@@ -140,12 +140,7 @@ fn write_gif(path: &std::path::Path, cols: &Columns, fps: f64) -> anyhow::Result
         tactile: &cols.tactile,
         outcome: None,
     })?;
-    let first = frames.first().context("the episode has no steps")?;
-    let mut gif = crate::video::GifWriter::create(path, first.width, first.height, fps)?;
-    for f in &frames {
-        gif.frame(f)?;
-    }
-    Ok(frames.len())
+    Ok(crate::video::write_gif(path, &frames, fps)?)
 }
 
 fn read_columns(ds: &Dataset, range: Range<usize>) -> anyhow::Result<Columns> {

@@ -151,24 +151,11 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("training {} on {}", method.name(), args.data.display()))?;
     bar.finish_and_clear();
     if args.json {
-        let stages: Vec<serde_json::Value> = summary
-            .stages
-            .iter()
-            .map(|s| {
-                serde_json::json!({
-                    "name": s.name,
-                    "steps": s.steps,
-                    "first_loss": s.first_loss,
-                    "last_loss": s.last_loss,
-                    "secs": s.secs,
-                })
-            })
-            .collect();
         let out = serde_json::json!({
             "method": method.name(),
             "run": summary.run_dir,
             "checkpoint": summary.checkpoint,
-            "stages": stages,
+            "stages": summary.stages,
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(ExitCode::SUCCESS);

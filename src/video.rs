@@ -150,7 +150,7 @@ const GAP_PX: usize = 4;
 /// Height of the success (green) / failure (red) band under an evaluation frame, px.
 const BAND_PX: usize = 8;
 /// Frames a second of a trace without two time stamps (the paper's 5 Hz policy rate).
-const DEFAULT_FPS: f64 = 5.0;
+pub const DEFAULT_FPS: f64 = 5.0;
 /// The heat map's full scale is the episode's largest normal force, but at least this.
 const MIN_FULL_SCALE_N: f32 = 0.5;
 
@@ -306,7 +306,6 @@ pub fn write_trace_gif(
         },
         other => other,
     })?;
-    let size = frames.first().map_or((0, 0), |f| (f.width, f.height));
     let period_secs = match trace.steps.as_slice() {
         [a, b, ..] => b.time_secs - a.time_secs,
         _ => 0.0,
@@ -316,8 +315,25 @@ pub fn write_trace_gif(
     } else {
         DEFAULT_FPS
     };
-    let mut gif = GifWriter::create(path, size.0, size.1, fps)?;
-    for f in &frames {
+    write_gif(path, &frames, fps)
+}
+
+/// Writes `frames` (all of one size) as an animated GIF shown `fps` frames a second; the
+/// number of frames.
+///
+/// # Errors
+/// [`VideoError`] naming the file.
+pub fn write_gif(path: &Path, frames: &[Panel], fps: f64) -> Result<usize, VideoError> {
+    let Some(first) = frames.first() else {
+        return Err(VideoError::Frame {
+            path: path.to_owned(),
+            width: 0,
+            height: 0,
+            reason: "no frames",
+        });
+    };
+    let mut gif = GifWriter::create(path, first.width, first.height, fps)?;
+    for f in frames {
         gif.frame(f)?;
     }
     Ok(frames.len())

@@ -25,19 +25,22 @@ fn fixture() -> &'static (PathBuf, PathBuf) {
                 .replace("checkpoint_every = 100", "checkpoint_every = 1")
         });
         let run = dir.join("run");
-        let (ok, text) = common::cgp(&[
-            "train",
-            "--method",
-            "dp-vm",
-            "--data",
-            arg(&data),
-            "--out",
-            arg(&run),
-            "--profile",
-            arg(&profile),
-            "--quiet",
-        ]);
-        assert!(ok, "{text}");
+        // with --json: stdout is one JSON summary (the progress lines go to stderr)
+        let out = Command::new(env!("CARGO_BIN_EXE_cgp"))
+            .args(["train", "--method", "dp-vm", "--data", arg(&data), "--out"])
+            .args([arg(&run), "--profile", arg(&profile), "--quiet", "--json"])
+            .output()
+            .expect("cgp runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary: serde_json::Value =
+            serde_json::from_slice(&out.stdout).expect("train --json prints JSON");
+        assert_eq!(summary["method"], "dp-vm");
+        assert_eq!(summary["stages"][0]["name"], "diffusion");
+        assert_eq!(summary["stages"][0]["steps"], 2);
         (data, run)
     })
 }
