@@ -109,17 +109,20 @@ install_egl() {
 # Pinned packages for scripts/check_*.py (and their tests).
 PY_CHECK_PACKAGES=("zarr==3.1.6" "numcodecs==0.16.6" "numpy==2.4.6" "safetensors==0.8.0")
 
-install_python_checks() {
-  local pydeps="$repo/.pydeps" stamp="$repo/.pydeps/.cgp-packages" want="${PY_CHECK_PACKAGES[*]}"
+# Installs the pinned packages "$@" (after DIR and FOR) into the repo-local folder DIR,
+# unless its stamp says they are there; FOR says what they serve.
+install_pydeps() {
+  local dir="$1" for="$2"; shift 2
+  local pydeps="$repo/$dir" stamp="$repo/$dir/.cgp-packages" want="$*"
   if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
-    say "check-script packages present in .pydeps ($want; nothing downloaded)"
+    say "$for packages present in $dir ($want; nothing downloaded)"
     return
   fi
-  say "installing $want into .pydeps for scripts/check_*.py (your Python is untouched)"
+  say "installing $want into $dir for $for (your Python is untouched)"
   rm -rf "$pydeps"
   "$py" -m pip install --quiet --disable-pip-version-check --no-warn-script-location --root-user-action=ignore \
-    --target "$pydeps" "${PY_CHECK_PACKAGES[@]}" \
-    || die "pip install --target .pydeps ${PY_CHECK_PACKAGES[*]} failed (is PyPI reachable?)"
+    --target "$pydeps" "$@" \
+    || die "pip install --target $dir $* failed (is PyPI reachable?)"
   echo "$want" > "$stamp"
 }
 
@@ -127,23 +130,9 @@ install_python_checks() {
 # zarr 2 and zarr 3 cannot share one).
 PY_ZARR2_PACKAGES=("zarr==2.18.7" "numcodecs==0.15.1" "numpy==2.4.6")
 
-install_python_zarr2() {
-  local pydeps="$repo/.pydeps-zarr2" stamp="$repo/.pydeps-zarr2/.cgp-packages" want="${PY_ZARR2_PACKAGES[*]}"
-  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
-    say "zarr 2 packages present in .pydeps-zarr2 ($want; nothing downloaded)"
-    return
-  fi
-  say "installing $want into .pydeps-zarr2 for scripts/check_export.py (your Python is untouched)"
-  rm -rf "$pydeps"
-  "$py" -m pip install --quiet --disable-pip-version-check --no-warn-script-location --root-user-action=ignore \
-    --target "$pydeps" "${PY_ZARR2_PACKAGES[@]}" \
-    || die "pip install --target .pydeps-zarr2 ${PY_ZARR2_PACKAGES[*]} failed (is PyPI reachable?)"
-  echo "$want" > "$stamp"
-}
-
 install_mujoco
 install_egl
-install_python_checks
-install_python_zarr2
+install_pydeps .pydeps "scripts/check_*.py" "${PY_CHECK_PACKAGES[@]}"
+install_pydeps .pydeps-zarr2 "scripts/check_export.py (zarr 2)" "${PY_ZARR2_PACKAGES[@]}"
 command -v cargo >/dev/null || say "cargo not found: install Rust with rustup (https://rustup.rs), toolchain >= 1.95"
 say "done"

@@ -224,6 +224,20 @@ fn gemm_conv(
         .swap_dims(0, 1)
 }
 
+/// Transposed-convolution cases every implementation is tested on, as `(C_in, C_out,
+/// kernel, stride, padding, output padding, length)`: the array VAE decoder's upsampling
+/// at its sizes, stride 1, a kernel the stride does not divide, output padding, and a
+/// stride above the kernel (a phase with no tap: the bias alone).
+#[cfg(test)]
+pub(crate) const TRANSPOSE_CASES: [(usize, usize, usize, usize, usize, usize, usize); 6] = [
+    (64, 64, 4, 2, 1, 0, 94),
+    (32, 16, 4, 2, 1, 0, 376),
+    (6, 5, 3, 1, 1, 0, 8),
+    (6, 5, 3, 2, 1, 1, 8),
+    (6, 5, 5, 2, 2, 0, 8),
+    (6, 5, 2, 3, 0, 1, 8),
+];
+
 #[cfg(test)]
 mod tests {
     use burn::module::Module;
@@ -318,14 +332,7 @@ mod tests {
         }
         // The decoder's upsampling at its sizes, and the odd cases of the channels-first
         // test: a kernel the stride does not divide, output padding, a tap-less phase.
-        for (cin, cout, k, s, p, po, l) in [
-            (64, 64, 4, 2, 1, 0, 94),
-            (32, 16, 4, 2, 1, 0, 376),
-            (6, 5, 3, 1, 1, 0, 8),
-            (6, 5, 3, 2, 1, 1, 8),
-            (6, 5, 5, 2, 2, 0, 8),
-            (6, 5, 2, 3, 0, 1, 8),
-        ] {
+        for (cin, cout, k, s, p, po, l) in TRANSPOSE_CASES {
             let conv = ConvTranspose1dConfig::new([cin, cout], k)
                 .with_stride(s)
                 .with_padding(p)

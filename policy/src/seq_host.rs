@@ -360,14 +360,7 @@ mod tests {
         // The decoder's upsampling at its sizes, and the odd cases of the tensor path's
         // test: stride 1, a kernel the stride does not divide, output padding, a stride
         // above the kernel (a phase with no tap: the bias alone).
-        for (cin, cout, k, s, p, po, l) in [
-            (64, 64, 4, 2, 1, 0, 94),
-            (32, 16, 4, 2, 1, 0, 376),
-            (6, 5, 3, 1, 1, 0, 8),
-            (6, 5, 3, 2, 1, 1, 8),
-            (6, 5, 5, 2, 2, 0, 8),
-            (6, 5, 2, 3, 0, 1, 8),
-        ] {
+        for (cin, cout, k, s, p, po, l) in crate::conv::TRANSPOSE_CASES {
             let conv = ConvTranspose1dConfig::new([cin, cout], k)
                 .with_stride(s)
                 .with_padding(p)
