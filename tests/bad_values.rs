@@ -26,18 +26,19 @@ fn fixture() -> &'static (PathBuf, PathBuf) {
         });
         let run = dir.join("run");
         // with --json: stdout is one JSON summary (the progress lines go to stderr)
-        let out = Command::new(env!("CARGO_BIN_EXE_cgp"))
-            .args(["train", "--method", "dp-vm", "--data", arg(&data), "--out"])
-            .args([arg(&run), "--profile", arg(&profile), "--quiet", "--json"])
-            .output()
-            .expect("cgp runs");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let summary: serde_json::Value =
-            serde_json::from_slice(&out.stdout).expect("train --json prints JSON");
+        let summary = common::cgp_json(&[
+            "train",
+            "--method",
+            "dp-vm",
+            "--data",
+            arg(&data),
+            "--out",
+            arg(&run),
+            "--profile",
+            arg(&profile),
+            "--quiet",
+            "--json",
+        ]);
         assert_eq!(summary["method"], "dp-vm");
         assert_eq!(summary["stages"][0]["name"], "diffusion");
         assert_eq!(summary["stages"][0]["steps"], 2);

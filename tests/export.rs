@@ -94,33 +94,21 @@ fn a_zarr2_export_reads_back_with_zarr_2_equal_to_its_source() {
 fn collect_json_prints_its_summary_on_stdout() {
     let dir = scratch("export", "collect-json");
     let data = dir.join("data");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cgp"))
-        .args([
-            "collect",
-            "--task",
-            "egg",
-            "--episodes",
-            "1",
-            "--out",
-            arg(&data),
-        ])
-        .args([
-            "--camera-height",
-            "24",
-            "--camera-width",
-            "32",
-            "--quiet",
-            "--json",
-        ])
-        .output()
-        .expect("cgp runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let summary: serde_json::Value =
-        serde_json::from_slice(&out.stdout).expect("collect --json prints JSON alone");
+    let summary = common::cgp_json(&[
+        "collect",
+        "--task",
+        "egg",
+        "--episodes",
+        "1",
+        "--out",
+        arg(&data),
+        "--camera-height",
+        "24",
+        "--camera-width",
+        "32",
+        "--quiet",
+        "--json",
+    ]);
     assert_eq!(summary["task"], "egg");
     assert_eq!(summary["episodes"], 1);
     assert!(

@@ -18,6 +18,29 @@ pub fn cgp(args: &[&str]) -> (bool, String) {
     (output.status.success(), text)
 }
 
+/// Runs `cgp` with `args`, which must succeed, and parses its stdout as one JSON value
+/// (what `--json` promises: the progress lines go to stderr).
+#[allow(dead_code)]
+pub fn cgp_json(args: &[&str]) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_cgp"))
+        .args(args)
+        .output()
+        .expect("cgp runs");
+    assert!(
+        out.status.success(),
+        "cgp {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "cgp {}: stdout is not one JSON value ({e}):\n{}",
+            args.join(" "),
+            String::from_utf8_lossy(&out.stdout)
+        )
+    })
+}
+
 /// An empty folder `cgp-<suite>-<name>-<pid>` in the temp dir.
 pub fn scratch(suite: &str, name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("cgp-{suite}-{name}-{}", std::process::id()));
