@@ -57,10 +57,14 @@ pub struct EvalArgs {
     /// Episodes in the recording (with --rrd; default 3).
     #[arg(long, requires = "rrd")]
     pub record: Option<usize>,
-    /// Write the first K episodes as GIFs (agent view, wrist view, tactile panel; a green
-    /// band under a success, a red one under a failure) to OUT/video/episode_N.gif.
+    /// Write the first K episodes as videos (agent view, wrist view, tactile panel; a green
+    /// band under a success, a red one under a failure, the outcome written on it) to
+    /// OUT/video/episode_N.gif (or .mp4).
     #[arg(long, value_name = "K")]
     pub video: Option<usize>,
+    /// The videos' format.
+    #[arg(long, value_enum, default_value = "gif", requires = "video")]
+    pub video_format: VideoFormat,
     /// Continue an interrupted eval in --out (a missing or empty --out starts fresh).
     #[arg(long)]
     pub resume: bool,
@@ -108,6 +112,26 @@ fn job_step(flag: &str, value: Option<&String>) -> anyhow::Result<Option<(u64, u
     )))
 }
 
+/// The file format of `--video`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum VideoFormat {
+    /// Animated GIF (drops into a slide or a README).
+    Gif,
+    /// H.264 MP4 (small; for players, papers and LeRobot tools).
+    Mp4,
+}
+
+impl VideoFormat {
+    /// The file extension.
+    #[must_use]
+    pub const fn extension(self) -> &'static str {
+        match self {
+            Self::Gif => "gif",
+            Self::Mp4 => "mp4",
+        }
+    }
+}
+
 struct Progress {
     bar: ProgressBar,
     successes: usize,
@@ -115,8 +139,8 @@ struct Progress {
     recorder: Option<EvalRecorder>,
     /// The recording's episode count, when the traces are also for `--video`.
     rrd_episodes: usize,
-    /// `(folder, K)` of `--video K`.
-    video: Option<(PathBuf, usize)>,
+    /// `(folder, K, format)` of `--video K`.
+    video: Option<(PathBuf, usize, VideoFormat)>,
     quiet: bool,
 }
 
@@ -147,10 +171,10 @@ impl Observer for Progress {
     }
 
     fn trace(&mut self, trace: EpisodeTrace) -> anyhow::Result<()> {
-        if let Some((dir, k)) = &self.video {
+        if let Some((dir, k, format)) = &self.video {
             if trace.index < *k as u64 {
-                let path = dir.join(format!("episode_{}.gif", trace.index));
-                crate::video::write_trace_gif(&trace, &path)?;
+                let path = dir.join(format!("episode_{}.{}", trace.index, format.extension()));
+                crate::video::write_trace_video(&trace, &path)?;
             }
         }
         if let Some(r) = &mut self.recorder {
@@ -310,7 +334,9 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         seen: 0,
         recorder,
         rrd_episodes,
-        video: args.video.map(|k| (out.join("video"), k)),
+        video: args
+            .video
+            .map(|k| (out.join("video"), k, args.video_format)),
         quiet: args.quiet,
     };
     let finished = eval::run(&prepared, &out, args.resume, &mut progress)?;

@@ -1,6 +1,7 @@
 //! `cgp export`: a dataset in a layout other tools read. `zarr2` is diffusion_policy's
 //! `ReplayBuffer` layout in Zarr v2 ([`cgp_data::export_zarr2`] documents the keys and
-//! chunking); `scripts/check_export.py` reads it back with zarr 2.
+//! chunking); `lerobot` is LeRobot's dataset v3.0 (parquet + H.264 MP4,
+//! [`crate::export_lerobot`]). `scripts/check_export.py` reads both back.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -14,6 +15,8 @@ use clap::{Args, ValueEnum};
 pub enum ExportFormat {
     /// diffusion_policy's ReplayBuffer in Zarr v2 (zarr < 3), with its key names.
     Zarr2,
+    /// LeRobot's dataset v3.0: parquet tables and H.264 MP4 camera streams.
+    Lerobot,
 }
 
 /// Arguments of `cgp export`.
@@ -40,11 +43,23 @@ pub struct ExportArgs {
 pub fn run(args: &ExportArgs) -> anyhow::Result<ExitCode> {
     let ds =
         Dataset::open(&args.data).with_context(|| format!("opening {}", args.data.display()))?;
-    let summary = match args.format {
-        ExportFormat::Zarr2 => cgp_data::export_zarr2(&ds, &args.out)
-            .with_context(|| format!("exporting to {} (--out)", args.out.display()))?,
-    };
-    if args.json {
+    match args.format {
+        ExportFormat::Zarr2 => {
+            let summary = cgp_data::export_zarr2(&ds, &args.out)
+                .with_context(|| format!("exporting to {} (--out)", args.out.display()))?;
+            print_zarr2(&summary, args.json)?;
+        }
+        ExportFormat::Lerobot => {
+            let summary = crate::export_lerobot::export_lerobot(&ds, &args.out)
+                .with_context(|| format!("exporting to {} (--out)", args.out.display()))?;
+            print_lerobot(&summary, args.json)?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_zarr2(summary: &cgp_data::Zarr2Summary, json: bool) -> anyhow::Result<()> {
+    if json {
         let keys: serde_json::Map<String, serde_json::Value> = summary
             .data_keys
             .iter()
@@ -75,5 +90,47 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
+}
+
+fn print_lerobot(
+    summary: &crate::export_lerobot::LerobotSummary,
+    json: bool,
+) -> anyhow::Result<()> {
+    if json {
+        let features: serde_json::Map<String, serde_json::Value> = summary
+            .features
+            .iter()
+            .map(|(f, k)| (f.clone(), format!("data/{k}").into()))
+            .collect();
+        let out = serde_json::json!({
+            "format": "lerobot",
+            "path": summary.path,
+            "codebase_version": crate::export_lerobot::CODEBASE_VERSION,
+            "fps": summary.fps,
+            "episodes": summary.episodes,
+            "steps": summary.steps,
+            "bytes": summary.bytes,
+            "features": features,
+            "skipped": summary.skipped,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "wrote {} (LeRobot dataset {}, {} fps): {} episodes, {} frames, {:.1} MB",
+        summary.path.display(),
+        crate::export_lerobot::CODEBASE_VERSION,
+        summary.fps,
+        summary.episodes,
+        summary.steps,
+        summary.bytes as f64 / 1e6
+    );
+    for (feature, key) in &summary.features {
+        println!("  {feature}  (from data/{key})");
+    }
+    for key in &summary.skipped {
+        println!("  data/{key} left out: no LeRobot counterpart");
+    }
+    Ok(())
 }

@@ -15,6 +15,12 @@ use cgp_policy::train::{LossRecord, log};
 pub const SMOOTH_STEPS: usize = 50;
 /// The embedded label font.
 const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans-ascii.ttf");
+
+/// Registers the embedded font as plotters' `sans-serif` (a second registration is
+/// harmless); whether it loaded.
+pub fn register_font() -> bool {
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
+}
 /// Plot size: width, and height per stage panel, px.
 const WIDTH_PX: u32 = 900;
 const PANEL_HEIGHT_PX: u32 = 300;
@@ -145,9 +151,9 @@ pub fn plot_curves(
     out: &Path,
 ) -> Result<(u32, u32), PlotError> {
     let err = draw_err(out);
-    // a second registration of the same family is harmless
-    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-        .map_err(|_| err("the embedded font does not load".into()))?;
+    if !register_font() {
+        return Err(err("the embedded font does not load".into()));
+    }
     let (w, h) = (WIDTH_PX, PANEL_HEIGHT_PX * curves.len().max(1) as u32);
     let mut buf = vec![0u8; (w * h * 3) as usize];
     {

@@ -27,7 +27,7 @@ use crate::viz;
 
 /// Arguments of `cgp replay`.
 #[derive(Debug, Args)]
-#[command(group(clap::ArgGroup::new("output").required(true).multiple(true).args(["rrd", "gif"])))]
+#[command(group(clap::ArgGroup::new("output").required(true).multiple(true).args(["rrd", "gif", "mp4"])))]
 pub struct ReplayArgs {
     /// The dataset folder written by `cgp collect`.
     #[arg(long)]
@@ -41,6 +41,9 @@ pub struct ReplayArgs {
     /// Output animated GIF: agent view, wrist view and the tactile panel side by side.
     #[arg(long)]
     pub gif: Option<PathBuf>,
+    /// Output H.264 MP4 of the same frames (padded to even sides with black).
+    #[arg(long)]
+    pub mp4: Option<PathBuf>,
 }
 
 /// The columns of one episode.
@@ -80,19 +83,39 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
     let robot = robot_spec(&robot_name)
         .map_err(|e| anyhow::anyhow!("{}: attribute robot: {e}", args.data.display()))?;
     let cols = read_columns(&ds, ds.episode_range(args.episode)?)?;
-    if let Some(gif) = &args.gif {
+    if args.gif.is_some() || args.mp4.is_some() {
         let fps = ds
             .attrs()
             .get("rates")
             .and_then(|r| r.get("policy_hz"))
             .and_then(serde_json::Value::as_f64)
             .unwrap_or(crate::video::DEFAULT_FPS);
-        let frames = write_gif(gif, &cols, fps)?;
-        println!(
-            "wrote {} ({frames} frames at {fps} Hz, {:.0} kB)",
-            gif.display(),
-            std::fs::metadata(gif).map_or(0.0, |m| m.len() as f64 / 1e3)
-        );
+        let frames = crate::video::episode_frames(&crate::video::EpisodeView {
+            steps: cols.steps,
+            images: &cols.images,
+            height: cols.height,
+            width: cols.width,
+            tactile: &cols.tactile,
+            outcome: None,
+        })?;
+        let kb = |p: &std::path::Path| std::fs::metadata(p).map_or(0.0, |m| m.len() as f64 / 1e3);
+        if let Some(gif) = &args.gif {
+            let n = crate::video::write_gif(gif, &frames, fps)?;
+            println!(
+                "wrote {} ({n} frames at {fps} Hz, {:.0} kB)",
+                gif.display(),
+                kb(gif)
+            );
+        }
+        if let Some(mp4) = &args.mp4 {
+            let even: Vec<_> = frames.iter().map(crate::video::Panel::even).collect();
+            let n = crate::mp4::write_mp4(mp4, &even, fps)?;
+            println!(
+                "wrote {} ({n} frames at {fps} Hz, H.264, {:.0} kB)",
+                mp4.display(),
+                kb(mp4)
+            );
+        }
     }
     let Some(rrd) = &args.rrd else {
         return Ok(ExitCode::SUCCESS);
@@ -128,19 +151,6 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
         rrd.display()
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// The episode as an animated GIF (see [`crate::video`]); the number of frames.
-fn write_gif(path: &std::path::Path, cols: &Columns, fps: f64) -> anyhow::Result<usize> {
-    let frames = crate::video::episode_frames(&crate::video::EpisodeView {
-        steps: cols.steps,
-        images: &cols.images,
-        height: cols.height,
-        width: cols.width,
-        tactile: &cols.tactile,
-        outcome: None,
-    })?;
-    Ok(crate::video::write_gif(path, &frames, fps)?)
 }
 
 fn read_columns(ds: &Dataset, range: Range<usize>) -> anyhow::Result<Columns> {

@@ -65,6 +65,43 @@ impl Panel {
         out
     }
 
+    /// This panel with a black column and row added where its width or height is odd (an
+    /// H.264 frame's sides are even).
+    #[must_use]
+    pub fn even(&self) -> Self {
+        if self.width.is_multiple_of(2) && self.height.is_multiple_of(2) {
+            return self.clone();
+        }
+        let mut out = Self::black(self.width + self.width % 2, self.height + self.height % 2);
+        for y in 0..self.height {
+            let src = &self.rgb[y * self.width * 3..(y + 1) * self.width * 3];
+            out.rgb[y * out.width * 3..y * out.width * 3 + src.len()].copy_from_slice(src);
+        }
+        out
+    }
+
+    /// This panel with a band of `height_px` rows under it, filled with `rgb`, and `text`
+    /// written on it in white (the embedded font; the band alone if it does not load).
+    #[must_use]
+    pub fn with_label(&self, height_px: usize, rgb: [u8; 3], text: &str) -> Self {
+        use plotters::prelude::*;
+        // the text is drawn on the band alone, so no glyph reaches into the frame
+        let mut band = Self::black(self.width, 0).with_band(height_px, rgb);
+        if let (Ok(w), Ok(h)) = (u32::try_from(band.width), u32::try_from(band.height))
+            && crate::plot::register_font()
+        {
+            let size = (height_px as f64 * 0.75).max(6.0);
+            let root = BitMapBackend::with_buffer(&mut band.rgb, (w, h)).into_drawing_area();
+            let style = TextStyle::from(("sans-serif", size).into_font()).color(&WHITE);
+            let _ = root.draw_text(text, &style, (4, (height_px / 8) as i32));
+            let _ = root.present();
+        }
+        let mut out = self.clone();
+        out.height += height_px;
+        out.rgb.extend_from_slice(&band.rgb);
+        out
+    }
+
     /// A band of `height_px` rows under the panel, filled with `rgb` (an outcome marker:
     /// green for a success, red for a failure).
     #[must_use]
@@ -147,8 +184,9 @@ pub fn tiles(images: &[u8], sensors: usize, size: usize) -> Panel {
 const DOUBLE_BELOW_PX: usize = 120;
 /// Black gap between the panels of a frame, px.
 const GAP_PX: usize = 4;
-/// Height of the success (green) / failure (red) band under an evaluation frame, px.
-const BAND_PX: usize = 8;
+/// Height of the success (green) / failure (red) band under an evaluation frame, px; the
+/// outcome is written on it.
+const BAND_PX: usize = 16;
 /// Frames a second of a trace without two time stamps (the paper's 5 Hz policy rate).
 pub const DEFAULT_FPS: f64 = 5.0;
 /// The heat map's full scale is the episode's largest normal force, but at least this.
@@ -166,9 +204,30 @@ pub struct EpisodeView<'a> {
     pub width: usize,
     /// Every step's tactile row: `taxels × 3` forces (f32) or Digit360 images (u8).
     pub tactile: &'a cgp_data::ArrayData,
-    /// For an evaluated episode, whether it succeeded (a green or red band under every
-    /// frame); `None` for a demo.
-    pub outcome: Option<bool>,
+    /// For an evaluated episode, its outcome (a green or red band under every frame, with
+    /// the outcome written on it); `None` for a demo.
+    pub outcome: Option<Outcome<'a>>,
+}
+
+/// How an evaluated episode ended.
+#[derive(Debug, Clone, Copy)]
+pub struct Outcome<'a> {
+    /// Whether it succeeded.
+    pub success: bool,
+    /// Why not (`kind: detail`), for a failure.
+    pub failure: Option<&'a str>,
+}
+
+impl Outcome<'_> {
+    /// The words on the band: `success`, or `failure: kind: detail`.
+    #[must_use]
+    pub fn label(&self) -> String {
+        match (self.success, self.failure) {
+            (true, _) => "success".to_owned(),
+            (false, Some(why)) => format!("failure: {why}"),
+            (false, None) => "failure".to_owned(),
+        }
+    }
 }
 
 /// The frames of an episode: each camera, then the tactile panel, side by side.
@@ -237,21 +296,23 @@ pub fn episode_frames(view: &EpisodeView<'_>) -> Result<Vec<Panel>, VideoError> 
             _ => {}
         }
         let frame = Panel::hstack(&panels, GAP_PX);
-        frames.push(match view.outcome {
-            Some(true) => frame.with_band(BAND_PX, [40, 200, 70]),
-            Some(false) => frame.with_band(BAND_PX, [220, 40, 40]),
+        frames.push(match &view.outcome {
+            Some(o) if o.success => frame.with_label(BAND_PX, [30, 150, 60], &o.label()),
+            Some(o) => frame.with_label(BAND_PX, [190, 35, 35], &o.label()),
             None => frame,
         });
     }
     Ok(frames)
 }
 
-/// Writes an evaluated episode's trace as a GIF (success: a green band under every frame,
-/// failure: a red one; one frame a policy step, at the rate of the trace's time stamps).
+/// Writes an evaluated episode's trace as a video: an MP4 if `path` ends in `.mp4`, a GIF
+/// otherwise (success: a green band under every frame, failure: a red one, with the outcome
+/// written on it; one frame a policy step, at the rate of the trace's time stamps); the
+/// number of frames.
 ///
 /// # Errors
 /// [`VideoError`] naming the file.
-pub fn write_trace_gif(
+pub fn write_trace_video(
     trace: &crate::eval::trace::EpisodeTrace,
     path: &Path,
 ) -> Result<usize, VideoError> {
@@ -290,7 +351,10 @@ pub fn write_trace_gif(
         height: h,
         width: w,
         tactile: &tactile,
-        outcome: Some(trace.success),
+        outcome: Some(Outcome {
+            success: trace.success,
+            failure: trace.failure.as_deref(),
+        }),
     })
     .map_err(|e| match e {
         VideoError::Frame {
@@ -315,6 +379,14 @@ pub fn write_trace_gif(
     } else {
         DEFAULT_FPS
     };
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mp4"))
+    {
+        let even: Vec<Panel> = frames.iter().map(Panel::even).collect();
+        let n = crate::mp4::write_mp4(path, &even, fps)?;
+        return Ok(usize::try_from(n).unwrap_or(usize::MAX));
+    }
     write_gif(path, &frames, fps)
 }
 
@@ -350,6 +422,9 @@ pub enum VideoError {
         /// The cause.
         source: std::io::Error,
     },
+    /// The MP4 writer failed.
+    #[error(transparent)]
+    Mp4(#[from] crate::mp4::Mp4Error),
     /// The GIF encoder refused a frame.
     #[error("{path}: {source}")]
     Encode {
@@ -463,6 +538,10 @@ mod tests {
         assert_eq!((s.width, s.height), (4, 2));
         assert_eq!(&s.rgb[..6], &[1, 2, 3, 4, 5, 6]);
         assert_eq!(&s.rgb[12..], &[0; 12]);
+        let e = a.even();
+        assert_eq!((e.width, e.height), (2, 2));
+        assert_eq!(&e.rgb[..6], &a.rgb[..]);
+        assert_eq!(&e.rgb[6..], &[0; 6]);
         let big = a.scaled(2);
         assert_eq!((big.width, big.height), (4, 2));
         assert_eq!(&big.rgb[..12], &[1, 2, 3, 1, 2, 3, 4, 5, 6, 4, 5, 6]);
@@ -480,6 +559,32 @@ mod tests {
         let t = tiles(&[7; 4 * 2 * 2 * 3], 4, 2);
         assert_eq!((t.width, t.height), (4, 4));
         assert!(t.rgb.iter().all(|v| *v == 7));
+    }
+
+    #[test]
+    fn the_outcome_is_written_on_the_band() {
+        let frame = Panel::black(120, 10);
+        let red = [190, 35, 35];
+        let band = frame.with_band(16, red);
+        let label = frame.with_label(16, red, "failure: toppled");
+        assert_eq!((label.width, label.height), (120, 26));
+        assert!(
+            label.rgb[..120 * 10 * 3] == frame.rgb[..],
+            "the frame is untouched"
+        );
+        let differ = label
+            .rgb
+            .chunks(3)
+            .zip(band.rgb.chunks(3))
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(differ > 40, "{differ} pixels of text");
+        let words = |success, failure| Outcome { success, failure }.label();
+        assert_eq!(words(true, None), "success");
+        assert_eq!(
+            words(false, Some("dropped: below the table")),
+            "failure: dropped: below the table"
+        );
     }
 
     #[test]

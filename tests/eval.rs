@@ -680,12 +680,14 @@ fn a_digit360_cgp_run_trains_and_evaluates() {
         "1",
         "--video",
         "1",
+        "--video-format",
+        "mp4",
     ]);
     assert!(ok, "{text}");
-    let gif = read(&out.join("video").join("episode_0.gif"));
-    assert_eq!(&gif[..6], b"GIF89a", "a Digit360 episode's video");
+    let mp4 = read(&out.join("video").join("episode_0.mp4"));
+    assert_eq!(&mp4[4..8], b"ftyp", "a Digit360 episode's video, as an MP4");
     assert!(
-        !out.join("video").join("episode_1.gif").exists(),
+        !out.join("video").join("episode_1.mp4").exists(),
         "--video 1"
     );
     let s: serde_json::Value =

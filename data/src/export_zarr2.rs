@@ -193,11 +193,12 @@ fn chunk_rows(step_shape: &[usize], row_len: usize) -> usize {
     }
 }
 
-/// Writes `dataset` to `out` in diffusion_policy's Zarr v2 layout (see the module doc).
+/// The temporary folder an export to `out` is written into (`.OUT.tmp-<pid>` beside it,
+/// renamed to `out` when complete), after removing what killed exports to `out` left.
 ///
 /// # Errors
-/// [`Error::AlreadyExists`] if `out` exists, or an error naming the array or file at fault.
-pub fn export_zarr2(dataset: &Dataset, out: &Path) -> Result<Zarr2Summary> {
+/// [`Error::AlreadyExists`] if `out` exists.
+pub fn stage_export(out: &Path) -> Result<PathBuf> {
     if out.exists() {
         return Err(Error::AlreadyExists(out.to_owned()));
     }
@@ -215,7 +216,15 @@ pub fn export_zarr2(dataset: &Dataset, out: &Path) -> Result<Zarr2Summary> {
             let _ = std::fs::remove_dir_all(entry.path());
         }
     }
-    let tmp = out.with_file_name(format!("{stale}{}", std::process::id()));
+    Ok(out.with_file_name(format!("{stale}{}", std::process::id())))
+}
+
+/// Writes `dataset` to `out` in diffusion_policy's Zarr v2 layout (see the module doc).
+///
+/// # Errors
+/// [`Error::AlreadyExists`] if `out` exists, or an error naming the array or file at fault.
+pub fn export_zarr2(dataset: &Dataset, out: &Path) -> Result<Zarr2Summary> {
+    let tmp = stage_export(out)?;
     let mut w = Writer {
         root: tmp.clone(),
         bytes: 0,

@@ -39,7 +39,7 @@ pub use episode::{ArrayData, Episode};
 pub use error::{Error, Result};
 pub use export_zarr2::{
     LOW_DIM_CHUNK_ELEMENTS, ZARR2_ACTION, ZARR2_EYE_IN_HAND_IMAGE, ZARR2_TIMESTAMP, Zarr2Summary,
-    export_zarr2,
+    export_zarr2, stage_export,
 };
 pub use layout::RESERVED_ATTRS;
 pub use reader::{ArrayInfo, Dataset};
