@@ -22,8 +22,9 @@ extension for the taxels) and values (`observation.state` = `state`, `action` = 
 `observation.tactile` = `tactile`, element for element; `timestamp` = frame index / fps,
 `index`, `episode_index`), `meta/episodes` (row ranges = `episode_ends`, each video's time
 range), `meta/tasks.parquet` (the task string is the pandas index), `meta/stats.json`
-(mean and std against numpy), and every video: one frame per step at pts = i / fps, each
-decoded frame within MAX_MEAN_ABS_ERROR grey levels of its source image on average.
+(mean and std against numpy), every video: one frame per step at pts = i / fps, each
+decoded frame within MAX_MEAN_ABS_ERROR grey levels of its source image on average, and
+every Digit360 image (PNG, decoded with Pillow) equal to its source pixel for pixel.
 `scripts/check_lerobot.py` loads it with the lerobot package itself.
 
 Exits 1 on any problem.
@@ -31,6 +32,7 @@ Exits 1 on any problem.
 
 import argparse
 import hashlib
+import io
 import json
 import os
 import subprocess
@@ -132,6 +134,10 @@ def check_lerobot(source, export):
     for name, ft in feats.items():
         if ft["dtype"] == "video":
             continue
+        if ft["dtype"] == "image":
+            if name not in schema.names or str(schema.field(name).type) != "struct<bytes: binary, path: string>":
+                problems.append(f"{name}: no struct<bytes, path> image column")
+            continue
         if name not in schema.names:
             problems.append(f"data table: no column {name}")
             continue
@@ -171,6 +177,19 @@ def check_lerobot(source, export):
     if not np.allclose(table.column("timestamp").to_numpy(), frame / fps, atol=1e-6):
         problems.append("timestamp is not frame_index / fps")
 
+    for name, ft in feats.items():
+        if ft["dtype"] != "image" or name not in schema.names:
+            continue
+        from PIL import Image
+
+        sensor = int(name.rsplit("_", 1)[1])
+        want = src["data/tactile"][:][:, sensor]
+        cells = table.column(name).to_pylist()
+        got = np.stack([np.asarray(Image.open(io.BytesIO(c["bytes"])).convert("RGB")) for c in cells])
+        if got.shape != want.shape or not np.array_equal(got, want):
+            problems.append(f"{name}: the PNG images differ from data/tactile sensor {sensor}")
+        else:
+            lines.append(f"  {name}: {len(cells)} PNG images {got.shape[1:]} = data/tactile sensor {sensor}, lossless")
     eps = pq.read_table(os.path.join(export, "meta", "episodes", "chunk-000", "file-000.parquet")).to_pylist()
     if [e["dataset_from_index"] for e in eps] != starts.tolist() or [e["dataset_to_index"] for e in eps] != ends.tolist():
         problems.append("meta/episodes: row ranges differ from meta/episode_ends")
@@ -193,10 +212,7 @@ def check_lerobot(source, export):
             continue
         path = os.path.join(export, info["video_path"].format(video_key=name, chunk_index=0, file_index=0))
         camera = name.removeprefix("observation.images.")
-        if camera.startswith("tactile_"):
-            source_images = src["data/tactile"][:][:, int(camera.split("_")[1])]
-        else:
-            source_images = src[f"data/{camera}_image"][:]
+        source_images = src[f"data/{camera}_image"][:]
         with av.open(path) as container:
             stream = container.streams.video[0]
             decoded = [(f.pts * stream.time_base, f.to_ndarray(format="rgb24")) for f in container.decode(stream)]

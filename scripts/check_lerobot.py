@@ -12,7 +12,7 @@ a training script would:
 1. `LeRobotDataset(repo_id, root=EXPORT, video_backend="pyav")` (torchcodec needs system
    FFmpeg libraries; the script says whether it works too);
 2. every item: state, action (and taxels) equal to the data table's row, every camera
-   frame decoded at its time stamp, the task string;
+   frame decoded at its time stamp, every Digit360 image equal to its PNG, the task string;
 3. the same dataset with diffusion_policy's windows (`delta_timestamps`: 2 observation
    steps, 16 action steps), across episode ends, checking LeRobot's padding masks;
 4. `meta.stats` as the normaliser reads it.
@@ -21,6 +21,7 @@ Exits 1 on any problem.
 """
 
 import argparse
+import io
 import sys
 import time
 
@@ -43,11 +44,18 @@ def main():
     print(f"  {ds.num_episodes} episodes, {ds.num_frames} frames, {ds.fps} fps, robot {ds.meta.robot_type}")
     print(f"  features: {list(ds.features)}")
     cameras = ds.meta.camera_keys
-    print(f"  cameras: {cameras}")
+    print(f"  cameras: {cameras} (videos {ds.meta.video_keys}, images {ds.meta.image_keys})")
 
     table = pq.read_table(f"{args.lerobot}/data/chunk-000/file-000.parquet")
     low = [k for k in ("observation.state", "action", "observation.tactile") if k in ds.features]
     rows = {k: np.asarray(table.column(k).to_pylist(), dtype=np.float32) for k in low}
+    # image features (the Digit360 frames): PNG in the table, lossless
+    from PIL import Image
+
+    images = {
+        k: [np.asarray(Image.open(io.BytesIO(c["bytes"])).convert("RGB")) for c in table.column(k).to_pylist()]
+        for k in ds.meta.image_keys
+    }
     t0 = time.time()
     for i in range(len(ds)):
         item = ds[i]
@@ -59,6 +67,10 @@ def main():
             want = (3, *ds.features[c]["shape"][:2])
             if shape != want:
                 problems.append(f"item {i}: {c} shape {shape}, expected {want}")
+        for k, pngs in images.items():
+            got = np.round(item[k].permute(1, 2, 0).numpy() * 255).astype(np.uint8)
+            if not np.array_equal(got, pngs[i]):
+                problems.append(f"item {i}: {k} differs from its PNG")
         if int(item["index"]) != i:
             problems.append(f"item {i}: index {int(item['index'])}")
     print(f"  all {len(ds)} items read in {time.time() - t0:.1f} s; task {item['task']!r}")

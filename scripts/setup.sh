@@ -107,8 +107,9 @@ install_egl() {
 }
 
 # Pinned packages for scripts/check_*.py (and their tests).
-# pyarrow and PyAV read the LeRobot export (parquet tables, H.264 videos) without torch.
-PY_CHECK_PACKAGES=("zarr==3.1.6" "numcodecs==0.16.6" "numpy==2.4.6" "safetensors==0.8.0" "pyarrow==26.0.1" "av==15.1.0")
+# pyarrow, PyAV and Pillow read the LeRobot export (parquet tables, H.264 videos, PNG
+# images) without torch.
+PY_CHECK_PACKAGES=("zarr==3.1.6" "numcodecs==0.16.6" "numpy==2.4.6" "safetensors==0.8.0" "pyarrow==26.0.1" "av==15.1.0" "pillow==13.0.0")
 
 # Installs the pinned packages "$@" (after DIR and FOR) into the repo-local folder DIR,
 # unless its stamp says they are there; FOR says what they serve.

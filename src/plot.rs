@@ -319,17 +319,26 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(),
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(io)?;
     }
-    let file = std::fs::File::create(path).map_err(io)?;
-    let png = |source| PlotError::Png {
+    let bytes = encode_png(width, height, rgb).map_err(|source| PlotError::Png {
         path: path.to_owned(),
         source,
-    };
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    })?;
+    std::fs::write(path, bytes).map_err(io)
+}
+
+/// An RGB buffer (`height × width × 3` bytes) as the bytes of a PNG file.
+///
+/// # Errors
+/// The encoder's, for a buffer of another size.
+pub fn encode_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, width, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    let mut writer = encoder.write_header().map_err(png)?;
-    writer.write_image_data(rgb).map_err(png)?;
-    writer.finish().map_err(png)
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(rgb)?;
+    writer.finish()?;
+    Ok(out)
 }
 
 #[cfg(test)]

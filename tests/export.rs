@@ -147,6 +147,11 @@ fn a_lerobot_export_reads_back_with_pyarrow_and_pyav_equal_to_its_source() {
         let (ok, report) = check_export(&["--dataset", arg(&data), "--lerobot", arg(&out)]);
         assert!(ok && report.ends_with("ok\n"), "{task}:\n{report}");
         assert!(report.contains("h264"), "{report}");
+        if task == "jar-open" {
+            // the Digit360 frames are PNG images, equal to their source pixel for pixel
+            assert!(report.contains("lossless"), "{report}");
+            assert!(!out.join("videos/observation.images.tactile_0").exists());
+        }
     }
     // the check can fail: one camera's video swapped for the other's
     let out = dir.join("box-flip-lerobot");

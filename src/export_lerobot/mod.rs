@@ -15,13 +15,17 @@
 //! OUT/videos/<feature>/chunk-000/file-000.mp4 each camera stream, H.264, all episodes
 //!                                             one after the other
 //! ```
+//! The Digit360 images are LeRobot `image` features (lossless PNG in the data table), not
+//! videos: their contact signal is about one grey level of mean change over a sensor
+//! image, below H.264's error of about three (measured on a jar-open export), so a video
+//! would bury it. The cameras are videos, as LeRobot stores them.
 //! # Features
 //! | ours | LeRobot feature |
 //! | --- | --- |
 //! | `data/state` | `observation.state` |
 //! | `data/target` | `action` |
 //! | `data/tactile`, float32 `[748, 3]` | `observation.tactile` (`Array2D`) |
-//! | `data/tactile`, uint8 `[4, H, W, 3]` | videos `observation.images.tactile_<i>`, one a sensor |
+//! | `data/tactile`, uint8 `[4, H, W, 3]` | images `observation.images.tactile_<i>`, one a sensor, PNG in the data table |
 //! | `data/<camera>_image` | video `observation.images.<camera>` |
 //! | `data/time` | `timestamp` = frame index / fps (checked against `time`) |
 //! | other numeric `data/<key>` | `observation.<key>` |
@@ -137,10 +141,16 @@ pub struct LerobotSummary {
 enum Source {
     /// A numeric data/ array.
     LowDim { key: String, shape: Vec<usize> },
-    /// Camera images `[H, W, 3]` of data/ `key`, or sensor `sensor` of `[S, H, W, 3]`.
+    /// Camera images `[H, W, 3]` of data/ `key`, as an H.264 stream.
     Video {
         key: String,
-        sensor: Option<usize>,
+        height: usize,
+        width: usize,
+    },
+    /// Sensor `sensor`'s images of data/ `key` (`[S, H, W, 3]`), as PNG files.
+    Image {
+        key: String,
+        sensor: usize,
         height: usize,
         width: usize,
     },
@@ -169,7 +179,6 @@ fn plan(dataset: &Dataset) -> Result<Plan, ExportError> {
                     format!("{IMAGE_PREFIX}{camera}"),
                     Source::Video {
                         key: key.clone(),
-                        sensor: None,
                         height: *h,
                         width: *w,
                     },
@@ -177,11 +186,11 @@ fn plan(dataset: &Dataset) -> Result<Plan, ExportError> {
             }
             (DType::U8, [s, h, w, 3]) => {
                 for i in 0..*s {
-                    videos.push((
+                    low.push((
                         format!("{IMAGE_PREFIX}{key}_{i}"),
-                        Source::Video {
+                        Source::Image {
                             key: key.clone(),
-                            sensor: Some(i),
+                            sensor: i,
                             height: *h,
                             width: *w,
                         },
@@ -376,6 +385,25 @@ fn write_all(dataset: &Dataset, root: &Path) -> Result<LerobotSummary, ExportErr
                     values,
                 });
             }
+            Source::Image {
+                key,
+                sensor,
+                height,
+                width,
+            } => {
+                let (pngs, global, per_ep) =
+                    encode_images(dataset, key, *sensor, (*height, *width), &ranges)?;
+                all_stats.push((feature.clone(), global, per_ep));
+                info_features.insert(
+                    feature.clone(),
+                    json!({ "dtype": "image", "shape": [height, width, 3], "names": ["height", "width", "channels"] }),
+                );
+                columns.push(Column {
+                    name: feature.clone(),
+                    shape: vec![*height, *width, 3],
+                    values: Values::Png(pngs),
+                });
+            }
             Source::Video { height, width, .. } => {
                 info_features.insert(
                     feature.clone(),
@@ -394,7 +422,9 @@ fn write_all(dataset: &Dataset, root: &Path) -> Result<LerobotSummary, ExportErr
             }
         }
         let key = match source {
-            Source::LowDim { key, .. } | Source::Video { key, .. } => key.clone(),
+            Source::LowDim { key, .. } | Source::Video { key, .. } | Source::Image { key, .. } => {
+                key.clone()
+            }
         };
         summary_features.push((feature.clone(), key));
     }
@@ -418,6 +448,7 @@ fn write_all(dataset: &Dataset, root: &Path) -> Result<LerobotSummary, ExportErr
             ),
             Values::I64(v) => (v.iter().map(|x| *x as f64).collect(), true, "int64"),
             Values::F64(v) => (v.clone(), false, "float64"),
+            Values::Png(_) => unreachable!("the bookkeeping columns are numbers"),
         };
         let per_ep = ranges
             .iter()
@@ -539,6 +570,74 @@ fn write_json(root: &Path, rel: &str, value: &Value) -> Result<(), ExportError> 
 
 type StreamStats = (String, FeatureStats, Vec<FeatureStats>);
 
+/// Adds each pixel of `rgb` to the per-channel histograms.
+fn count_pixels(hist: &mut [[u64; 256]; 3], rgb: &[u8]) {
+    for px in rgb.chunks_exact(3) {
+        for c in 0..3 {
+            hist[c][usize::from(px[c])] += 1;
+        }
+    }
+}
+
+/// The sum of per-episode histograms.
+fn total(hists: &[([[u64; 256]; 3], usize)]) -> [[u64; 256]; 3] {
+    let mut t = [[0u64; 256]; 3];
+    for (h, _) in hists {
+        for c in 0..3 {
+            for v in 0..256 {
+                t[c][v] += h[c][v];
+            }
+        }
+    }
+    t
+}
+
+/// Sensor `sensor`'s image of every step of data/ `key` as a PNG file, with the statistics.
+fn encode_images(
+    dataset: &Dataset,
+    key: &str,
+    sensor: usize,
+    (height, width): (usize, usize),
+    ranges: &[std::ops::Range<usize>],
+) -> Result<(Vec<Vec<u8>>, FeatureStats, Vec<FeatureStats>), ExportError> {
+    let image = height * width * 3;
+    let mut pngs = Vec::with_capacity(dataset.num_steps());
+    let mut hists = Vec::new();
+    for r in ranges {
+        let ArrayData::U8(rows) = dataset.read_rows(key, r.clone())? else {
+            return Err(source_err(dataset, format!("data/{key} is not uint8")));
+        };
+        let row = rows.len() / r.len().max(1);
+        let mut hist = [[0u64; 256]; 3];
+        for t in 0..r.len() {
+            let at = t * row + sensor * image;
+            let frame = &rows[at..at + image];
+            count_pixels(&mut hist, frame);
+            pngs.push(
+                crate::plot::encode_png(width as u32, height as u32, frame).map_err(|e| {
+                    source_err(
+                        dataset,
+                        format!(
+                            "data/{key}: PNG of sensor {sensor}, step {}: {e}",
+                            r.start + t
+                        ),
+                    )
+                })?,
+            );
+        }
+        hists.push((hist, r.len()));
+    }
+    let per_ep = hists
+        .iter()
+        .map(|(h, n)| FeatureStats::from_histograms(h, *n))
+        .collect();
+    Ok((
+        pngs,
+        FeatureStats::from_histograms(&total(&hists), dataset.num_steps()),
+        per_ep,
+    ))
+}
+
 /// Encodes every video stream, each episode starting on a key frame; their statistics.
 fn write_videos(
     dataset: &Dataset,
@@ -548,76 +647,35 @@ fn write_videos(
     fps: u32,
 ) -> Result<Vec<StreamStats>, ExportError> {
     let mut out = Vec::new();
-    let mut keys: Vec<&str> = Vec::new();
-    for (_, s) in features {
-        if let Source::Video { key, .. } = s
-            && !keys.contains(&key.as_str())
-        {
-            keys.push(key);
-        }
-    }
-    for key in keys {
-        let streams: Vec<(&String, Option<usize>, usize, usize)> = features
-            .iter()
-            .filter_map(|(f, s)| match s {
-                Source::Video {
-                    key: k,
-                    sensor,
-                    height,
-                    width,
-                } if k == key => Some((f, *sensor, *height, *width)),
-                _ => None,
-            })
-            .collect();
-        let mut writers = streams
-            .iter()
-            .map(|(f, _, h, w)| {
-                Mp4Writer::create(&root.join(video_file(f)), *w, *h, f64::from(fps))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let mut hists = vec![Vec::new(); streams.len()];
+    for (feature, source) in features {
+        let Source::Video { key, height, width } = source else {
+            continue;
+        };
+        let (h, w) = (*height, *width);
+        let mut writer = Mp4Writer::create(&root.join(video_file(feature)), w, h, f64::from(fps))?;
+        let mut hists = Vec::with_capacity(ranges.len());
         for r in ranges {
             let ArrayData::U8(rows) = dataset.read_rows(key, r.clone())? else {
                 return Err(source_err(dataset, format!("data/{key} is not uint8")));
             };
-            let row = rows.len() / r.len().max(1);
-            for (s, (_, sensor, h, w)) in streams.iter().enumerate() {
-                let image = h * w * 3;
-                writers[s].key_frame();
-                let mut hist = [[0u64; 256]; 3];
-                for t in 0..r.len() {
-                    let at = t * row + sensor.unwrap_or(0) * image;
-                    let frame = &rows[at..at + image];
-                    for px in frame.chunks_exact(3) {
-                        for c in 0..3 {
-                            hist[c][usize::from(px[c])] += 1;
-                        }
-                    }
-                    writers[s].frame_rgb(*w, *h, frame)?;
-                }
-                hists[s].push((hist, r.len()));
+            writer.key_frame();
+            let mut hist = [[0u64; 256]; 3];
+            for frame in rows.chunks_exact(h * w * 3) {
+                count_pixels(&mut hist, frame);
+                writer.frame_rgb(w, h, frame)?;
             }
+            hists.push((hist, r.len()));
         }
-        for ((f, ..), (w, h)) in streams.iter().zip(writers.into_iter().zip(hists)) {
-            w.finish()?;
-            let mut total = [[0u64; 256]; 3];
-            for (e, _) in &h {
-                for c in 0..3 {
-                    for v in 0..256 {
-                        total[c][v] += e[c][v];
-                    }
-                }
-            }
-            let per_ep = h
-                .iter()
-                .map(|(e, n)| FeatureStats::from_histograms(e, *n))
-                .collect();
-            out.push((
-                (*f).clone(),
-                FeatureStats::from_histograms(&total, dataset.num_steps()),
-                per_ep,
-            ));
-        }
+        writer.finish()?;
+        let per_ep = hists
+            .iter()
+            .map(|(e, n)| FeatureStats::from_histograms(e, *n))
+            .collect();
+        out.push((
+            feature.clone(),
+            FeatureStats::from_histograms(&total(&hists), dataset.num_steps()),
+            per_ep,
+        ));
     }
     Ok(out)
 }

@@ -3,7 +3,8 @@
 //!
 //! - a feature of shape `[n]` is `fixed_size_list<float>[n]` (`datasets.Sequence`), of
 //!   shape `[1]` a plain column, of 2 to 5 dimensions nested lists tagged with the
-//!   `datasets.features.features.Array{k}DExtensionType` extension name;
+//!   `datasets.features.features.Array{k}DExtensionType` extension name; an image feature
+//!   (`datasets.Image`) is `struct<bytes: binary, path: string>` holding a PNG file;
 //! - the data table's schema carries the `huggingface` metadata (the `datasets.Features`
 //!   that restore those types);
 //! - `meta/tasks.parquet` carries the `pandas` metadata that makes the task string the
@@ -17,8 +18,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use arrow_array::{
-    Array, ArrayRef, FixedSizeListArray, Float32Array, Float64Array, Int64Array, ListArray,
-    RecordBatch, StringArray, UInt64Array,
+    Array, ArrayRef, BinaryArray, FixedSizeListArray, Float32Array, Float64Array, Int64Array,
+    ListArray, RecordBatch, StringArray, StructArray, UInt64Array,
 };
 use arrow_buffer::OffsetBuffer;
 use arrow_schema::{DataType, Field, Schema};
@@ -38,6 +39,8 @@ pub enum Values {
     F64(Vec<f64>),
     /// `int64`.
     I64(Vec<i64>),
+    /// One PNG file a row (a `datasets.Image`: `struct<bytes: binary, path: string>`).
+    Png(Vec<Vec<u8>>),
 }
 
 impl Values {
@@ -46,6 +49,14 @@ impl Values {
             Self::F32(v) => Arc::new(Float32Array::from(v)),
             Self::F64(v) => Arc::new(Float64Array::from(v)),
             Self::I64(v) => Arc::new(Int64Array::from(v)),
+            Self::Png(rows) => {
+                let bytes: ArrayRef = Arc::new(BinaryArray::from_iter_values(rows.iter()));
+                let paths: ArrayRef = Arc::new(StringArray::new_null(rows.len()));
+                Arc::new(StructArray::from(vec![
+                    (Arc::new(Field::new("bytes", DataType::Binary, true)), bytes),
+                    (Arc::new(Field::new("path", DataType::Utf8, true)), paths),
+                ]))
+            }
         }
     }
 
@@ -55,6 +66,7 @@ impl Values {
             Self::F32(_) => "float32",
             Self::F64(_) => "float64",
             Self::I64(_) => "int64",
+            Self::Png(_) => "image",
         }
     }
 }
@@ -97,6 +109,9 @@ fn nested(values: ArrayRef, shape: &[usize], fixed: bool) -> Result<(ArrayRef, D
 /// The `datasets.Features` entry of a column, as the `huggingface` metadata stores it.
 fn hf_feature(col: &Column) -> Value {
     let dtype = col.values.dtype_name();
+    if matches!(col.values, Values::Png(_)) {
+        return json!({ "_type": "Image" });
+    }
     match col.shape.as_slice() {
         [1] => json!({ "dtype": dtype, "_type": "Value" }),
         [n] => {
@@ -113,8 +128,9 @@ fn data_column(col: Column) -> Result<(Field, ArrayRef), String> {
     let name = col.name.clone();
     let dims = col.shape.len();
     let dtype_name = col.values.dtype_name();
+    let png = matches!(col.values, Values::Png(_));
     let values = col.values.array();
-    if col.shape == [1] {
+    if col.shape == [1] || png {
         let field = Field::new(name, values.data_type().clone(), false);
         return Ok((field, values));
     }
