@@ -306,6 +306,36 @@ fn bad_arguments_of_every_subcommand_are_named_without_a_panic() {
             &[missing],
         ),
         row(
+            &[
+                "eval",
+                "--run",
+                r,
+                "--task",
+                "box-flip",
+                "--out",
+                o,
+                "--video",
+                "1",
+                "--video-format",
+                "mkv",
+            ],
+            &["mkv", "gif", "mp4"],
+        ),
+        row(
+            &[
+                "eval",
+                "--run",
+                r,
+                "--task",
+                "box-flip",
+                "--out",
+                o,
+                "--video-format",
+                "mp4",
+            ],
+            &["--video"],
+        ),
+        row(
             &["eval", "--run", r, "--task", "nope", "--out", o],
             &["nope", "box-flip"],
         ),
@@ -414,8 +444,22 @@ fn bad_arguments_of_every_subcommand_are_named_without_a_panic() {
         row(&["info", "--data", missing], &[missing]),
         row(&["info", "--data", corrupt], &["episode_ends"]),
         row(
-            &["export", "--data", d, "--format", "lerobot", "--out", o],
-            &["lerobot", "zarr2"],
+            &["export", "--data", d, "--format", "parquet", "--out", o],
+            &["parquet", "zarr2", "lerobot"],
+        ),
+        row(
+            &["export", "--data", d, "--format", "lerobot", "--out", d],
+            &["already exists"],
+        ),
+        row(
+            &[
+                "export", "--data", corrupt, "--format", "lerobot", "--out", o,
+            ],
+            &["episode_ends"],
+        ),
+        row(
+            &["replay", "--data", d, "--episode", "99", "--mp4", o],
+            &["99"],
         ),
         row(
             &["export", "--data", d, "--format", "zarr2", "--out", d],
