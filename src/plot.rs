@@ -1,7 +1,8 @@
 //! PNG loss curves of a training run: one panel per stage (`loss_<stage>.jsonl`, in the
-//! order the stages ran), the loss of every step in a light line and its centred moving
-//! mean over [`SMOOTH_STEPS`] steps in a dark one, on a log axis when the loss spans more
-//! than [`LOG_AXIS_ABOVE`]×. Drawn with plotters into an RGB
+//! order the stages ran), the loss of every step in a light line, its centred moving
+//! mean over [`SMOOTH_STEPS`] steps in a dark one, and the validation loss (held-out
+//! episodes, where the log has it) in orange with a marker per measurement, on a log
+//! axis when the losses span more than [`LOG_AXIS_ABOVE`]×. Drawn with plotters into an RGB
 //! buffer and written with the `png` crate; the labels use an embedded ASCII subset of
 //! DejaVu Sans (`assets/fonts/`), so no system font is needed on a headless machine.
 
@@ -181,7 +182,19 @@ fn draw_stage<DB: DrawingBackend>(
         .map(|r| r.loss.max(f64::MIN_POSITIVE))
         .collect();
     let smooth = moving_mean(&losses, SMOOTH_STEPS);
-    let finite = losses.iter().copied().filter(|v| v.is_finite());
+    let val: Vec<(f64, f64)> = curve
+        .records
+        .iter()
+        .filter_map(|r| {
+            r.val_loss
+                .map(|v| (r.step as f64, v.max(f64::MIN_POSITIVE)))
+        })
+        .collect();
+    let finite = losses
+        .iter()
+        .copied()
+        .chain(val.iter().map(|(_, v)| *v))
+        .filter(|v| v.is_finite());
     let lo = finite.clone().fold(f64::INFINITY, f64::min);
     let hi = finite.fold(f64::NEG_INFINITY, f64::max);
     let (lo, hi) = if lo.is_finite() && hi > lo {
@@ -199,8 +212,12 @@ fn draw_stage<DB: DrawingBackend>(
         let n = v.len().clamp(1, SMOOTH_STEPS);
         v.iter().rev().take(n).sum::<f64>() / n as f64
     };
+    let val_words = match (val.first(), val.last()) {
+        (Some(a), Some(b)) => format!(", validation {:.4} -> {:.4}", a.1, b.1),
+        _ => String::new(),
+    };
     let caption = format!(
-        "{title}: {} stage, {} steps, loss {:.4} -> {:.4} (means of the first and last {SMOOTH_STEPS})",
+        "{title}: {} stage, {} steps, loss {:.4} -> {:.4} (means of the first and last {SMOOTH_STEPS}){val_words}",
         curve.name,
         curve.records.len(),
         if losses.is_empty() {
@@ -226,6 +243,7 @@ fn draw_stage<DB: DrawingBackend>(
         steps: &steps,
         losses: &losses,
         smooth: &smooth,
+        val: &val,
     };
     // a log axis when the loss spans more than a decade and a half; else a linear one
     if hi / lo > LOG_AXIS_ABOVE {
@@ -269,6 +287,8 @@ struct Series<'a> {
     steps: &'a [f64],
     losses: &'a [f64],
     smooth: &'a [f64],
+    /// `(step, validation loss)`.
+    val: &'a [(f64, f64)],
 }
 
 impl Series<'_> {
@@ -297,6 +317,22 @@ impl Series<'_> {
             .map_err(|e| e.to_string())?
             .label(format!("centred moving mean, {SMOOTH_STEPS} steps"))
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+        if !self.val.is_empty() {
+            let orange = RGBColor(230, 120, 20);
+            chart
+                .draw_series(LineSeries::new(
+                    self.val.iter().copied(),
+                    orange.stroke_width(2),
+                ))
+                .map_err(|e| e.to_string())?
+                .label("validation loss (held-out episodes)")
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], orange.stroke_width(2))
+                });
+            chart
+                .draw_series(self.val.iter().map(|p| Circle::new(*p, 3, orange.filled())))
+                .map_err(|e| e.to_string())?;
+        }
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))

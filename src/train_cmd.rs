@@ -161,8 +161,11 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     for s in &summary.stages {
+        let val = s
+            .val_loss
+            .map_or_else(String::new, |v| format!(", validation loss {v:.5}"));
         println!(
-            "{:>9}: {} steps, loss {:.5} -> {:.5} ({:.1}x), {:.0} s",
+            "{:>9}: {} steps, loss {:.5} -> {:.5} ({:.1}x){val}, {:.0} s",
             s.name,
             s.steps,
             s.first_loss,

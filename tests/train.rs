@@ -456,6 +456,7 @@ fn resume_continues_bit_exactly_in_every_stage_on_any_thread_count() {
             .replace("diffusion_steps = 400", "diffusion_steps = 30")
             .replace("checkpoint_every = 100", "checkpoint_every = 20")
             .replace("checkpoint_keep = 3", "checkpoint_keep = 10")
+            .replace("val_ratio = 0.0", "val_ratio = 0.5")
     });
     assert!(
         std::fs::read_to_string(&profile)
@@ -466,6 +467,26 @@ fn resume_continues_bit_exactly_in_every_stage_on_any_thread_count() {
     let straight = dir.join("straight");
     let (ok, text) = train("cgp", &straight, &profile, &["--threads", "1"]);
     assert!(ok, "{text}");
+    // the validation loss (val_ratio 0.5: one held-out demo of two): every
+    // checkpoint_every / 5 = 4 steps
+    // and at the end of every stage, finite
+    for stage in ["vae", "mapping", "diffusion"] {
+        let records = log::read(straight.join(format!("loss_{stage}.jsonl"))).expect("log");
+        let at: Vec<u64> = records
+            .iter()
+            .filter(|r| r.val_loss.is_some())
+            .map(|r| r.step)
+            .collect();
+        let want: Vec<u64> = (1..=30).filter(|s| s % 4 == 0 || *s == 30).collect();
+        assert_eq!(at, want, "{stage}: steps with a validation loss");
+        assert!(
+            records
+                .iter()
+                .filter_map(|r| r.val_loss)
+                .all(|v| v.is_finite() && v > 0.0),
+            "{stage}"
+        );
+    }
     // Interrupted after step 20 (VAE), 40 (mapping) and 80 (diffusion): drop what came
     // after, resume, and the logs and final weights must match the straight run.
     for cut in [20u64, 40, 80] {
@@ -489,9 +510,14 @@ fn resume_continues_bit_exactly_in_every_stage_on_any_thread_count() {
         for stage in ["vae", "mapping", "diffusion"] {
             let a = log::read(straight.join(format!("loss_{stage}.jsonl"))).expect("log");
             let b = log::read(resumed.join(format!("loss_{stage}.jsonl"))).expect("log");
-            let la: Vec<(u64, u64)> = a.iter().map(|r| (r.step, r.loss.to_bits())).collect();
-            let lb: Vec<(u64, u64)> = b.iter().map(|r| (r.step, r.loss.to_bits())).collect();
-            assert_eq!(la, lb, "cut at {cut}: {stage} losses differ");
+            let bits =
+                |r: &log::LossRecord| (r.step, r.loss.to_bits(), r.val_loss.map(f64::to_bits));
+            let la: Vec<_> = a.iter().map(bits).collect();
+            let lb: Vec<_> = b.iter().map(bits).collect();
+            assert_eq!(
+                la, lb,
+                "cut at {cut}: {stage} losses or validation losses differ"
+            );
         }
         let device = cgp_policy::backend::default_device();
         let p1 = TrainedPolicy::load(&straight, None, &device)
@@ -813,5 +839,8 @@ fn a_finished_run_extends_with_more_steps_and_resumes_from_a_chosen_checkpoint()
     );
     let png = std::fs::read(run.join("loss.png")).expect("loss.png");
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    // without held-out episodes (the tiny profile's val_ratio = 0) no validation loss
+    let records = log::read(dir.join("dp-vm").join("loss_diffusion.jsonl")).expect("log");
+    assert!(records.iter().all(|r| r.val_loss.is_none()), "{records:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }

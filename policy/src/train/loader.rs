@@ -280,7 +280,12 @@ pub struct BatchLoader {
     seed: u64,
     state: LoaderState,
     order: Vec<usize>,
+    /// The held-out windows the validation loss is measured on, if any.
+    validation: Option<SequenceSampler>,
 }
+
+/// The validation loss covers at most this many batches of held-out windows.
+pub const VALIDATION_MAX_BATCHES: usize = 2;
 
 impl BatchLoader {
     /// A loader at the start of epoch 0.
@@ -311,9 +316,36 @@ impl BatchLoader {
             seed,
             state: LoaderState::default(),
             order: Vec::new(),
+            validation: None,
         };
         loader.restore(LoaderState::default());
         Ok(loader)
+    }
+
+    /// The same loader with `validation`'s windows held out for the validation loss (an
+    /// empty sampler, as with `val_ratio = 0`, means no validation).
+    #[must_use]
+    pub fn with_validation(mut self, validation: SequenceSampler) -> Self {
+        self.validation = (!validation.is_empty()).then_some(validation);
+        self
+    }
+
+    /// The batches of the validation loss: the held-out windows in order, at most
+    /// [`VALIDATION_MAX_BATCHES`] batches of the training batch size (the same every call,
+    /// so the loss changes only with the model). Empty without held-out windows.
+    ///
+    /// # Errors
+    /// As [`SequenceSampler::batch`].
+    pub fn validation_batches(&self) -> Result<Vec<Batch>, SamplerError> {
+        let Some(val) = &self.validation else {
+            return Ok(Vec::new());
+        };
+        let windows: Vec<usize> =
+            (0..val.len().min(VALIDATION_MAX_BATCHES * self.batch_size)).collect();
+        windows
+            .chunks(self.batch_size)
+            .map(|w| val.batch(&self.data, w))
+            .collect()
     }
 
     /// The position to save.

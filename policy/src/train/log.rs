@@ -1,5 +1,6 @@
-//! The JSONL loss log of a run (one `{"step", "loss", "lr", "secs"}` object per line) and
-//! the NaN-loss check that stops training with the step number.
+//! The JSONL loss log of a run (one `{"step", "loss", "lr", "secs"}` object per line, with
+//! `"val_loss"` on the steps the validation loss was measured) and the NaN-loss check that
+//! stops training with the step number.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -18,6 +19,9 @@ pub struct LossRecord {
     pub lr: f64,
     /// Seconds since the start of training (cumulative over resumes).
     pub secs: f64,
+    /// The loss on the held-out episodes after this step, where it was measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_loss: Option<f64>,
 }
 
 /// Errors of the loss log and the loss check.
@@ -153,16 +157,25 @@ impl LossLog {
             .map_err(|source| io(&self.path, source))
     }
 
-    /// Appends `{step, loss, lr, secs}`.
+    /// Appends `{step, loss, lr, secs}`, and `val_loss` if measured (a non-finite one is
+    /// left out).
     ///
     /// # Errors
     /// As [`Self::write`].
-    pub fn log(&mut self, step: u64, loss: f64, lr: f64, secs: f64) -> Result<(), LogError> {
+    pub fn log(
+        &mut self,
+        step: u64,
+        loss: f64,
+        lr: f64,
+        secs: f64,
+        val_loss: Option<f64>,
+    ) -> Result<(), LogError> {
         self.write(&LossRecord {
             step,
             loss,
             lr,
             secs,
+            val_loss: val_loss.filter(|v| v.is_finite()),
         })
     }
 }
@@ -280,7 +293,7 @@ mod tests {
         let path = dir.join("loss.jsonl");
         let mut log = LossLog::create(&path).expect("creates");
         for step in 1..=4 {
-            log.log(step, 1.0 / step as f64, 1e-4, step as f64)
+            log.log(step, 1.0 / step as f64, 1e-4, step as f64, None)
                 .expect("writes");
         }
         drop(log);
@@ -291,13 +304,22 @@ mod tests {
         );
         let (mut log, torn) = LossLog::resume(&path, 2).expect("resumes");
         assert_eq!(torn, None);
-        log.log(3, 0.25, 1e-4, 3.5).expect("writes");
+        log.log(3, 0.25, 1e-4, 3.5, Some(0.5)).expect("writes");
         let steps: Vec<u64> = read(&path)
             .expect("parses")
             .iter()
             .map(|r| r.step)
             .collect();
         assert_eq!(steps, vec![1, 2, 3]);
+        // the validation loss goes on its step's line only
+        let text = std::fs::read_to_string(&path).expect("reads");
+        assert!(
+            text.lines()
+                .nth(2)
+                .is_some_and(|l| l.ends_with(r#""val_loss":0.5}"#)),
+            "{text}"
+        );
+        assert_eq!(read(&path).expect("parses")[2].val_loss, Some(0.5));
         std::fs::write(&path, "{\"step\":1}\n").expect("writes");
         let err = read(&path).expect_err("bad line");
         assert!(err.to_string().contains("line 1"), "{err}");
@@ -328,7 +350,7 @@ mod tests {
             let torn = torn.expect("the torn line is reported");
             assert_eq!((torn.line, torn.text.as_str()), (3, tail));
             assert!(torn.to_string().contains("line 3"), "{torn}");
-            log.log(3, 0.25, 0.1, 3.5).expect("writes");
+            log.log(3, 0.25, 0.1, 3.5, None).expect("writes");
             let steps: Vec<u64> = read(&path)
                 .expect("parses")
                 .iter()

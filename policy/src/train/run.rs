@@ -73,6 +73,8 @@ pub struct StageSummary {
     pub last_loss: f64,
     /// Training seconds at the end of the stage (cumulative over the run).
     pub secs: f64,
+    /// The last validation loss measured (`None` without held-out episodes).
+    pub val_loss: Option<f64>,
 }
 
 /// What a finished run left.
@@ -408,6 +410,7 @@ fn summarize(run_dir: &Path, stage: &str) -> Result<StageSummary, TrainError> {
         first_loss: mean(&records[..k.min(records.len())]),
         last_loss: mean(&records[records.len().saturating_sub(k)..]),
         secs: records.last().map_or(0.0, |r| r.secs),
+        val_loss: records.iter().rev().find_map(|r| r.val_loss),
     })
 }
 
@@ -475,13 +478,14 @@ pub(crate) fn loader(
     sampler: &SamplerConfig,
     plan: StagePlan,
 ) -> Result<BatchLoader, TrainError> {
-    let (train, _val) = SequenceSampler::split(&data, sampler);
+    let (train, val) = SequenceSampler::split(&data, sampler);
     Ok(BatchLoader::new(
         Arc::new(data),
         train,
         run.profile.train.batch_size,
         derive_seed(ctx.seed ^ LOADER_STREAM, plan.offset),
-    )?)
+    )?
+    .with_validation(val))
 }
 
 /// The sampler of frame-wise stages (VAE, mapping): windows of one row.

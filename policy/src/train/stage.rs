@@ -8,6 +8,15 @@
 //! cosine-with-warm-up rate, the EMA update where there is one, a
 //! JSONL line, and every `checkpoint_every` steps (and at the end of the stage) an atomic
 //! checkpoint with the stage's module, optimizer, loader position and EMA.
+//!
+//! # Validation loss
+//! [`VALIDATIONS_PER_CHECKPOINT`] times a checkpoint period (every `checkpoint_every / 5`
+//! steps, at least every step) and at the end of the stage, the stage's loss of the
+//! trained model (not the EMA, as diffusion_policy measures it) over the held-out
+//! episodes' windows ([`BatchLoader::validation_batches`]) goes on that step's log line as
+//! `val_loss`. Its random draws are fixed for the whole run (one [`Draw`] per validation
+//! batch, on steps no training step uses), so the curve moves with the model only; it
+//! draws nothing from the training streams, so training is the same with or without it.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -193,6 +202,33 @@ pub type LossFn<'f, M> = dyn Fn(&M, &Batch, Draw) -> Result<Tensor<1>, TrainErro
 pub type SaveFn<'f, M> =
     dyn Fn(CheckpointWriter, &M, Option<&Ema<M>>) -> Result<CheckpointWriter, CheckpointError> + 'f;
 
+/// Validation losses per checkpoint period (see the module doc).
+pub const VALIDATIONS_PER_CHECKPOINT: u64 = 5;
+
+/// The row-weighted mean loss of `model` over `batches` (`None` without batches); batch
+/// `i` draws as step `u64::MAX - i`, which no training step reaches.
+///
+/// # Errors
+/// The loss function's [`TrainError`].
+pub fn validation_loss<M: Module>(
+    model: &M,
+    batches: &[Batch],
+    loss_fn: &LossFn<'_, M>,
+    stage: &'static str,
+) -> Result<Option<f64>, TrainError> {
+    let (mut sum, mut rows) = (0.0, 0usize);
+    for (i, batch) in batches.iter().enumerate() {
+        let draw = Draw {
+            step: u64::MAX - i as u64,
+            shard: 0,
+        };
+        let loss = super::shard::scalar(&loss_fn(model, batch, draw)?, stage)?;
+        sum += loss * batch.len() as f64;
+        rows += batch.len();
+    }
+    Ok((rows > 0).then(|| sum / rows as f64))
+}
+
 /// Runs (or resumes) a stage and returns the trained module and its EMA.
 ///
 /// # Errors
@@ -238,6 +274,8 @@ pub fn run_stage<M: Module + Send>(
         done,
         total: plan.steps,
     });
+    let val_batches = loader.validation_batches()?;
+    let val_every = (ctx.checkpoint_every / VALIDATIONS_PER_CHECKPOINT).max(1);
     let mut clock = Instant::now();
     for local in done..plan.steps {
         let global = plan.offset + local;
@@ -268,9 +306,14 @@ pub fn run_stage<M: Module + Send>(
                 reason: e.to_string(),
             })?;
         }
+        let val_loss = if (local + 1) % val_every == 0 || local + 1 == plan.steps {
+            validation_loss(&model, &val_batches, loss_fn, plan.name)?
+        } else {
+            None
+        };
         elapsed += clock.elapsed().as_secs_f64();
         clock = Instant::now();
-        log.log(local + 1, value, lr, elapsed)?;
+        log.log(local + 1, value, lr, elapsed, val_loss)?;
         (ctx.progress)(Event::Step {
             step: local + 1,
             loss: value,
