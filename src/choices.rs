@@ -73,4 +73,22 @@ mod tests {
         );
         assert_eq!(names(device()), cgp_policy::backend::available_devices());
     }
+
+    /// The built-in profiles' per-task settings name registered tasks only (a typo would
+    /// silently fall back to the default).
+    #[test]
+    fn per_task_profile_settings_name_registered_tasks() {
+        let tasks = cgp_tasks::task_names();
+        for name in ["paper", "cpu"] {
+            let p = cgp_policy::profile::Profile::builtin(name).expect("valid");
+            for vae in [&p.tactile_array_vae, &p.digit_vae] {
+                for task in vae.kl_weight_by_task.keys() {
+                    assert!(
+                        tasks.contains(&task.as_str()),
+                        "{name}: {task} is not a task"
+                    );
+                }
+            }
+        }
+    }
 }

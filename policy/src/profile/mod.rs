@@ -129,6 +129,11 @@ pub struct VaeProfile {
     pub latent_dim: usize,
     /// Weight of the KL term.
     pub kl_weight: f64,
+    /// Per-task weights of the KL term, by the dataset's task name (the paper's: 1e-4 for
+    /// dish wiping against 1e-5 for box flipping and egg grasping); a task not listed
+    /// takes `kl_weight`. [`Profile::for_task`] applies it when a run is made.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub kl_weight_by_task: std::collections::BTreeMap<String, f64>,
 }
 
 /// Tactile observation encoder (the VAE encoder's template, its own weights).
@@ -218,6 +223,21 @@ pub struct Profile {
 }
 
 impl Profile {
+    /// This profile for a dataset of task `task`: each VAE's `kl_weight` is the task's
+    /// entry of its `kl_weight_by_task` where there is one (the run records the result).
+    #[must_use]
+    pub fn for_task(&self, task: Option<&str>) -> Self {
+        let mut p = self.clone();
+        if let Some(task) = task {
+            for vae in [&mut p.tactile_array_vae, &mut p.digit_vae] {
+                if let Some(w) = vae.kl_weight_by_task.get(task) {
+                    vae.kl_weight = *w;
+                }
+            }
+        }
+        p
+    }
+
     /// A built-in profile: `paper` or `cpu`.
     ///
     /// # Errors
@@ -298,6 +318,33 @@ impl Profile {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The paper's KL weights (its task table): 1e-5 for box flipping and egg grasping,
+    /// 1e-4 for dish wiping, 5e-5 for the Digit360 tasks.
+    #[test]
+    fn the_kl_weight_follows_the_task_as_in_the_paper() {
+        for name in ["paper", "cpu"] {
+            let p = Profile::builtin(name).expect("valid");
+            let array = |task| p.for_task(task).tactile_array_vae.kl_weight;
+            let digit = |task| p.for_task(task).digit_vae.kl_weight;
+            assert_eq!(array(Some("box-flip")), 1e-5, "{name}");
+            assert_eq!(array(Some("egg")), 1e-5, "{name}");
+            assert_eq!(array(Some("dish-wipe")), 1e-4, "{name}");
+            assert_eq!(array(None), 1e-5, "{name}");
+            assert_eq!(digit(Some("jar-open")), 5e-5, "{name}");
+            assert_eq!(digit(Some("box-flip-allegro")), 5e-5, "{name}");
+        }
+        let mut bad = Profile::builtin("cpu").expect("valid");
+        bad.tactile_array_vae
+            .kl_weight_by_task
+            .insert("egg".into(), f64::NAN);
+        let err = bad.validate("test").expect_err("a NaN weight");
+        assert!(
+            err.to_string()
+                .contains("tactile_array_vae.kl_weight_by_task.egg"),
+            "{err}"
+        );
+    }
 
     #[test]
     fn the_built_in_profiles_parse_and_round_trip_through_toml() {

@@ -289,5 +289,15 @@ fn check_vae(section: &str, vae: &VaeProfile) -> Check {
         0.0,
         f64::MAX,
         false,
-    )
+    )?;
+    for (task, w) in &vae.kl_weight_by_task {
+        finite_in(
+            &format!("{section}.kl_weight_by_task.{task}"),
+            *w,
+            0.0,
+            f64::MAX,
+            false,
+        )?;
+    }
+    Ok(())
 }

@@ -188,7 +188,11 @@ fn train_run(
 ) -> Result<TrainSummary, TrainError> {
     let dataset = Dataset::open(&options.data).map_err(prepare::PrepareError::from)?;
     let spec = prepare::data_spec(&dataset, options.method)?;
-    let run = RunConfig::new(options.method, &options.profile, &spec)?;
+    let task = dataset
+        .attrs()
+        .get("task")
+        .and_then(serde_json::Value::as_str);
+    let run = RunConfig::new(options.method, &options.profile.for_task(task), &spec)?;
     let meta = CheckpointMeta::of_run(&run)?;
     let origin = DatasetOrigin::of(&dataset, &options.data).map_err(prepare::PrepareError::from)?;
     if !options.resume && options.checkpoint.is_none() {
