@@ -40,6 +40,10 @@ impl CollectMeta {
         let robot = env.env().robot().spec();
         let control = env.env().controller().config();
         let image = [camera.height, camera.width, 3];
+        let reference = cgp_env::rotation::hemisphere_wxyz(
+            &env.env().robot().ee_reference,
+            &env.env().robot().ee_reference,
+        );
         let tactile = match robot.tactile_kind {
             cgp_env::robot::TactileKind::TaxelArray => DType::F32,
             cgp_env::robot::TactileKind::Digit360 => DType::U8,
@@ -80,6 +84,8 @@ impl CollectMeta {
             "camera": { "height": camera.height, "width": camera.width, "names": CAMERAS },
             "state_layout": layout_json(&robot.state_layout()),
             "target_layout": layout_json(&robot.target_layout()),
+            "state_quat_reference_wxyz": reference,
+            "state_quat_rule": "ee_quat takes the sign with ee_quat . state_quat_reference_wxyz >= 0 (the end effector at home)",
             "cgp_version": env!("CARGO_PKG_VERSION"),
             "mujoco_version": cgp_env::MUJOCO_VERSION,
         });

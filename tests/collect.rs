@@ -314,3 +314,44 @@ fn a_collection_that_gave_up_resumes_without_counting_its_failures_twice() {
     assert!(differ.is_empty(), "{differ:?} differ from the straight run");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The state's quaternion keeps one sign along every demo: consecutive quaternions agree
+/// (q_t · q_t+1 > 0) and all lie on the hemisphere of the reference the dataset records.
+#[test]
+fn the_state_quaternion_stays_on_one_hemisphere_along_box_flip_demos() {
+    let dir = std::env::temp_dir().join(format!("cgp-quat-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let data = dir.join("box-flip");
+    common::collect_tiny("box-flip", 4, &data);
+    let ds = Dataset::open(&data).expect("opens");
+    let reference: Vec<f32> = ds.attrs()["state_quat_reference_wxyz"]
+        .as_array()
+        .expect("the reference is recorded")
+        .iter()
+        .map(|v| v.as_f64().expect("number") as f32)
+        .collect();
+    assert_eq!(reference.len(), 4);
+    let sd = ds.array_info(cgp_data::STATE).expect("state").shape[1];
+    let layout = cgp_env::spaces::Layout::state(sd - cgp_env::spaces::Layout::state(0).dim());
+    let quat = layout.slice_of(cgp_env::spaces::names::EE_QUAT);
+    let dot = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f32>();
+    for k in 0..ds.num_episodes() {
+        let ep = ds.read_episode(k).expect("episode");
+        let cgp_data::ArrayData::F32(x) = &ep.data[cgp_data::STATE] else {
+            panic!("state is float32");
+        };
+        let q: Vec<&[f32]> = x.chunks(sd).map(|row| &row[quat.clone()]).collect();
+        for (t, pair) in q.windows(2).enumerate() {
+            assert!(
+                dot(pair[0], pair[1]) > 0.5,
+                "episode {k}, step {t}: {pair:?}"
+            );
+        }
+        for (t, qt) in q.iter().enumerate() {
+            assert!(dot(qt, &reference) > 0.0, "episode {k}, step {t}: {qt:?}");
+            let n = dot(qt, qt).sqrt();
+            assert!((n - 1.0).abs() < 1e-5, "episode {k}, step {t}: norm {n}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,8 +1,13 @@
 //! Rotation conventions shared by the state and action spaces.
 //!
-//! - Quaternions are MuJoCo's `(w, x, y, z)`, unit norm, and **sign-canonical**: `w ≥ 0`,
-//!   and when `w == 0` the first non-zero of `(x, y, z)` is positive. `q` and `-q` are
-//!   the same rotation; the canonical sign keeps the state continuous for learning.
+//! - Quaternions are MuJoCo's `(w, x, y, z)`, unit norm. `q` and `-q` are the same
+//!   rotation, so a state must pick one sign, continuously along a trajectory (a learned
+//!   model that sees both would average them towards zero). The state's quaternion takes
+//!   the **hemisphere of a reference**, the robot's end-effector orientation at home
+//!   ([`hemisphere_wxyz`]: the sign with `q · q_ref ≥ 0`): continuous for every
+//!   orientation within 180° of home. The **sign-canonical** form ([`canonical_wxyz`],
+//!   `w ≥ 0`, and when `w == 0` the first non-zero of `(x, y, z)` positive) is not: a hand
+//!   turned palm down is itself about 180° from the world frame, so its `w` crosses 0.
 //! - rot6D (Zhou et al., CVPR 2019) is the first two **columns** of the rotation matrix
 //!   `world_from_ee`, i.e. the end-effector's x and y axes in world coordinates,
 //!   `[r00, r10, r20, r01, r11, r21]`. It is decoded by Gram–Schmidt: normalise the first
@@ -87,6 +92,22 @@ pub fn canonical_wxyz(q: &UnitQuaternion<f64>) -> [f64; 4] {
     }
 }
 
+/// Returns `(w, x, y, z)` of `q` on the hemisphere of `reference`: the sign with
+/// `q · reference ≥ 0`, so that a path of orientations within 180° of `reference` has a
+/// continuous quaternion. Exactly 180° away (a zero dot product) it is [`canonical_wxyz`].
+pub fn hemisphere_wxyz(q: &UnitQuaternion<f64>, reference: &UnitQuaternion<f64>) -> [f64; 4] {
+    let dot = q.quaternion().coords.dot(&reference.quaternion().coords);
+    let c = q.quaternion().coords; // (i, j, k, w)
+    let wxyz = [c[3], c[0], c[1], c[2]];
+    if dot > 0.0 {
+        wxyz
+    } else if dot < 0.0 {
+        wxyz.map(|v| -v)
+    } else {
+        canonical_wxyz(q)
+    }
+}
+
 /// Builds a unit quaternion from MuJoCo's `(w, x, y, z)` (normalising it).
 pub fn quat_from_wxyz(wxyz: &[f64; 4]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(wxyz[0], wxyz[1], wxyz[2], wxyz[3]))
@@ -113,6 +134,38 @@ mod tests {
         assert_eq!(canonical_wxyz(&q), [0.5, -0.5, 0.5, -0.5]);
         let half_turn = quat_from_wxyz(&[0.0, 0.0, -1.0, 0.0]);
         assert_eq!(canonical_wxyz(&half_turn), [0.0, 0.0, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn the_hemisphere_follows_the_reference_where_w_would_flip() {
+        // a palm-down reference: 180° about x from the world frame (w = 0)
+        let reference = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        // turning 30° either way about z from it crosses w = 0 ...
+        let turn = |deg: f64| {
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), deg.to_radians()) * reference
+        };
+        let (a, b) = (turn(-30.0), turn(30.0));
+        let (ca, cb) = (canonical_wxyz(&a), canonical_wxyz(&b));
+        let jump = |p: [f64; 4], q: [f64; 4]| {
+            p.iter()
+                .zip(q)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max)
+        };
+        assert!(jump(ca, cb) > 1.0, "the w >= 0 form flips: {ca:?} {cb:?}");
+        // ... and the reference's hemisphere does not
+        let (ha, hb) = (
+            hemisphere_wxyz(&a, &reference),
+            hemisphere_wxyz(&b, &reference),
+        );
+        assert!(jump(ha, hb) < 0.6, "{ha:?} {hb:?}");
+        let d = |q: [f64; 4]| {
+            let r = reference.quaternion().coords;
+            q[0] * r[3] + q[1] * r[0] + q[2] * r[1] + q[3] * r[2]
+        };
+        assert!(d(ha) > 0.0 && d(hb) > 0.0);
+        // the same rotation either way
+        assert!(quat_from_wxyz(&ha).angle_to(&a) < 1e-12);
     }
 
     #[test]

@@ -205,7 +205,14 @@ fn target_round_trips_through_the_flat_action() {
     assert!((back.ee_pos - target.ee_pos).norm() < 1e-12);
     assert!(back.ee_quat.angle_to(&target.ee_quat) < 1e-9);
     assert_eq!(back.hand_qpos, target.hand_qpos);
-    assert_eq!(target.to_state().len(), spec.state_layout().dim());
+    let x = target.to_state(&env.robot().ee_reference);
+    assert_eq!(x.len(), spec.state_layout().dim());
+    // holding the current pose: the state-like form is the robot's state
+    let state = env.robot().state(env.sim());
+    assert!(
+        x.iter().zip(&state).all(|(a, b)| (a - b).abs() < 1e-9),
+        "{x:?} vs {state:?}"
+    );
 }
 
 #[test]

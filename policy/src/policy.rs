@@ -51,6 +51,9 @@ pub struct Plan {
     /// CGP with Digit360s: the decoded images G(ĥ_{t+k}) (sensors × s × s × 3 u8, as the
     /// observation), rows as `predicted_states`; a row not decoded is empty.
     pub predicted_digit360: Vec<Vec<u8>>,
+    /// CGP: executed rows whose predicted quaternion was degenerate (norm below 1e-6) and
+    /// was replaced by the nearest row's of the same plan (0 for the baselines).
+    pub repaired_quaternions: usize,
     /// Where the time went.
     pub timing: PlanTiming,
 }

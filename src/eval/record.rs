@@ -167,6 +167,10 @@ pub struct EvalRecord {
     pub sim_secs: f64,
     /// Replannings.
     pub replans: usize,
+    /// Executed rows whose predicted quaternion was degenerate and was repaired from a
+    /// neighbouring row (CGP; [`cgp_policy::policy::Plan::repaired_quaternions`]).
+    #[serde(default)]
+    pub repaired_quaternions: usize,
     /// The task's own measurements at the end (peak egg force, cleared fraction, tilt, …).
     pub task_metrics: serde_json::Value,
     /// Contact-grounding metrics.
@@ -332,6 +336,10 @@ pub struct Summary {
     pub grounding: GroundingSummary,
     /// Mean of each numeric (or boolean, as a fraction) task metric over the episodes.
     pub task_metrics: std::collections::BTreeMap<String, f64>,
+    /// Degenerate predicted quaternions repaired, over all episodes (0 is the norm; more
+    /// says the denoiser averaged q and −q).
+    #[serde(default)]
+    pub repaired_quaternions: usize,
 }
 
 /// The summary of `records` (in job order) of the eval `file`; `expected` is the number
@@ -368,6 +376,7 @@ pub fn summarize(file: &EvalFile, records: &[EvalRecord], expected: usize) -> Su
         failures,
         grounding: GroundingSummary::of(records.iter().map(|r| &r.grounding)),
         task_metrics: task_means(records),
+        repaired_quaternions: records.iter().map(|r| r.repaired_quaternions).sum(),
     }
 }
 

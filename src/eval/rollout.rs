@@ -72,6 +72,7 @@ struct Episode {
     seed: u64,
     history: ObservationHistory,
     replans: usize,
+    repaired_quaternions: usize,
     acc: EpisodeAcc,
     pending: Vec<PendingDigit>,
     trace: Option<EpisodeTrace>,
@@ -235,6 +236,7 @@ fn start(
         seed,
         history: ObservationHistory::new(setup.n_obs_steps),
         replans: 0,
+        repaired_quaternions: 0,
         acc: EpisodeAcc::default(),
         pending: Vec::new(),
         trace,
@@ -289,6 +291,7 @@ fn execute(
         Err(e) => return Err(anyhow::Error::from(e).context(format!("episode {}", ep.job.index))),
     };
     ep.replans += 1;
+    ep.repaired_quaternions += plan.repaired_quaternions;
     let t0 = env.policy_steps();
     let layout = env.env().target_layout().clone();
     let state_layout = Layout::state(setup.n_hand);
@@ -469,6 +472,7 @@ fn finish(setup: &Setup, env: &TaskEnv, mut ep: Episode) -> EpisodeOutcome {
             steps: env.policy_steps(),
             sim_secs: env.elapsed_secs(),
             replans: ep.replans,
+            repaired_quaternions: ep.repaired_quaternions,
             task_metrics: env.task().metrics(env.env()),
             grounding: ep.acc.finish(),
         },

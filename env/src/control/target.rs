@@ -10,7 +10,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::robot::Robot;
-use crate::rotation::{Rot6dError, canonical_wxyz, rot6d_from_rotation, rotation_from_rot6d};
+use crate::rotation::{Rot6dError, hemisphere_wxyz, rot6d_from_rotation, rotation_from_rot6d};
 use crate::spaces::{Layout, names};
 
 /// A setpoint for the arm (end-effector pose, world frame) and the hand (joint positions).
@@ -162,11 +162,12 @@ impl Target {
         report
     }
 
-    /// The state-like form [ee_pos, ee_quat (canonical wxyz), hand_qpos].
-    pub fn to_state(&self) -> Vec<f64> {
+    /// The state-like form [ee_pos, ee_quat (wxyz, on the hemisphere of `reference`, as
+    /// [`crate::robot::Robot::state`] gives it), hand_qpos].
+    pub fn to_state(&self, reference: &UnitQuaternion<f64>) -> Vec<f64> {
         let mut x = Vec::with_capacity(7 + self.hand_qpos.len());
         x.extend(self.ee_pos.iter());
-        x.extend(canonical_wxyz(&self.ee_quat));
+        x.extend(hemisphere_wxyz(&self.ee_quat, reference));
         x.extend(&self.hand_qpos);
         x
     }

@@ -11,7 +11,7 @@ pub use registry::{
 
 use crate::error::SimError;
 use crate::ids::{ActuatorId, CameraId, JointId, SiteId};
-use crate::rotation::{canonical_wxyz, rotation_from_xmat};
+use crate::rotation::{hemisphere_wxyz, rotation_from_xmat};
 use crate::sim::Sim;
 
 /// What can be wrong with a robot's model.
@@ -173,6 +173,9 @@ pub struct Robot {
     pub wrist_camera: CameraId,
     /// The home configuration, arm joints then hand joints.
     pub home: Vec<f64>,
+    /// The end-effector orientation at home (world_from_ee): the reference whose
+    /// hemisphere the state's quaternion takes ([`crate::rotation::hemisphere_wxyz`]).
+    pub ee_reference: UnitQuaternion<f64>,
 }
 
 impl Robot {
@@ -200,7 +203,7 @@ impl Robot {
                 found: home.len(),
             });
         }
-        Ok(Self {
+        let mut robot = Self {
             spec,
             arm,
             hand,
@@ -208,7 +211,21 @@ impl Robot {
             fingertips,
             wrist_camera,
             home,
-        })
+            ee_reference: UnitQuaternion::identity(),
+        };
+        robot.ee_reference = robot.home_ee_orientation(sim)?;
+        Ok(robot)
+    }
+
+    /// The end-effector orientation at home, from forward kinematics on a scratch copy of
+    /// `sim`'s model (`sim` itself is not touched).
+    fn home_ee_orientation(&self, sim: &Sim) -> Result<UnitQuaternion<f64>, RobotError> {
+        let mut scratch = Sim::from_model(
+            sim.model().clone(),
+            format!("{} (home pose)", sim.source_name()),
+        )?;
+        self.set_home(&mut scratch);
+        Ok(self.ee_pose(&scratch).1)
     }
 
     /// The registry entry.
@@ -251,12 +268,13 @@ impl Robot {
         )
     }
 
-    /// The state x_t = [ee_pos, ee_quat (wxyz, canonical), hand_qpos].
+    /// The state x_t = [ee_pos, ee_quat (wxyz, on the hemisphere of [`Self::ee_reference`]),
+    /// hand_qpos].
     pub fn state(&self, sim: &Sim) -> Vec<f64> {
         let (pos, quat) = self.ee_pose(sim);
         let mut x = Vec::with_capacity(7 + self.hand.len());
         x.extend(pos.iter());
-        x.extend(canonical_wxyz(&quat));
+        x.extend(hemisphere_wxyz(&quat, &self.ee_reference));
         x.extend(self.hand.qpos(sim));
         x
     }

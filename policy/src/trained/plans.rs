@@ -240,8 +240,22 @@ impl TrainedPolicy {
                 buf[(i * t + k) * width..(i * t + k + 1) * width].to_vec()
             };
             let mut targets = Vec::new();
+            let mut repaired = 0;
             for (j, k) in executed.clone().take(r).enumerate() {
-                let x = normalized_quat(row(&states, k, sd), quat.clone());
+                let x = match normalized_quat(row(&states, k, sd), quat.clone()) {
+                    Some(x) => x,
+                    None => {
+                        repaired += 1;
+                        repair_quat(row(&states, k, sd), quat.clone(), k, t, |k| {
+                            row(&states, k, sd)
+                        })
+                        .ok_or_else(|| {
+                            other(format!(
+                                "every predicted quaternion of plan {i} is degenerate (norm below {MIN_QUAT_NORM})"
+                            ))
+                        })?
+                    }
+                };
                 let mapped = &out[(i * r + j) * d..(i * r + j + 1) * d];
                 let a = mode
                     .target(&x, mapped, spec.n_hand)
@@ -279,6 +293,7 @@ impl TrainedPolicy {
                         })
                         .collect()
                 },
+                repaired_quaternions: repaired,
                 timing: PlanTiming::default(),
             });
         }
@@ -313,18 +328,76 @@ fn split_rows(y: &[f32], w: usize, sd: usize) -> (Vec<f32>, Vec<f32>) {
     (s, l)
 }
 
-/// The predicted quaternion (entries `quat` of the state) rescaled to unit length.
-fn normalized_quat(mut x: Vec<f32>, quat: Range<usize>) -> Vec<f32> {
+/// Below this norm a predicted quaternion has no direction (q and −q averaged away).
+const MIN_QUAT_NORM: f32 = 1e-6;
+
+/// The predicted quaternion (entries `quat` of the state) rescaled to unit length; `None`
+/// when its norm is below [`MIN_QUAT_NORM`].
+fn normalized_quat(mut x: Vec<f32>, quat: Range<usize>) -> Option<Vec<f32>> {
     let q = &mut x[quat];
     let n = q.iter().map(|v| v * v).sum::<f32>().sqrt();
-    if n > 1e-6 {
-        for v in q.iter_mut() {
-            *v /= n;
-        }
-    } else {
-        q.copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+    if n.is_nan() || n < MIN_QUAT_NORM {
+        return None;
     }
-    x
+    for v in q.iter_mut() {
+        *v /= n;
+    }
+    Some(x)
+}
+
+/// Row `x` (row `k` of a plan's `t` rows) with its degenerate quaternion replaced by the
+/// unit quaternion of the nearest row (earlier first at equal distance) whose own is not
+/// degenerate; `None` if none is.
+fn repair_quat(
+    mut x: Vec<f32>,
+    quat: Range<usize>,
+    k: usize,
+    t: usize,
+    row: impl Fn(usize) -> Vec<f32>,
+) -> Option<Vec<f32>> {
+    for d in 1..t {
+        for other in [k.checked_sub(d), (k + d < t).then_some(k + d)]
+            .into_iter()
+            .flatten()
+        {
+            if let Some(good) = normalized_quat(row(other), quat.clone()) {
+                x[quat.clone()].copy_from_slice(&good[quat]);
+                return Some(x);
+            }
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod quat_tests {
+    use super::*;
+
+    #[test]
+    fn a_degenerate_quaternion_is_repaired_from_the_nearest_row_or_refused() {
+        let quat = 3..7;
+        let rows = [
+            vec![0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0],
+            vec![0.0, 0.0, 0.0, 1e-9, 0.0, 0.0, 0.0],
+            vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 3.0],
+        ];
+        assert_eq!(
+            normalized_quat(rows[0].clone(), quat.clone()).map(|x| x[5]),
+            Some(1.0)
+        );
+        assert!(normalized_quat(rows[1].clone(), quat.clone()).is_none());
+        assert!(
+            normalized_quat(vec![0.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, 0.0], quat.clone()).is_none()
+        );
+        // row 1: rows 0 and 2 are both one away; the earlier wins
+        let fixed = repair_quat(rows[1].clone(), quat.clone(), 1, 3, |k| rows[k].clone());
+        assert_eq!(
+            fixed.map(|x| x[3..7].to_vec()),
+            Some(vec![0.0, 0.0, 1.0, 0.0])
+        );
+        let all_bad = |_k: usize| rows[1].clone();
+        assert!(repair_quat(rows[1].clone(), quat, 1, 3, all_bad).is_none());
+    }
 }
 
 /// Decoded Digit360 images in [−1, 1] as bytes (the observation's encoding).
