@@ -332,11 +332,16 @@ fn split_rows(y: &[f32], w: usize, sd: usize) -> (Vec<f32>, Vec<f32>) {
 const MIN_QUAT_NORM: f32 = 1e-6;
 
 /// The predicted quaternion (entries `quat` of the state) rescaled to unit length; `None`
-/// when its norm is below [`MIN_QUAT_NORM`].
+/// when its norm is below [`MIN_QUAT_NORM`]. A non-finite one is left as it is: it makes
+/// the target non-finite, which the plan's finiteness check reports
+/// ([`PolicyError::NonFinite`], a `policy-nan` failure in an eval).
 fn normalized_quat(mut x: Vec<f32>, quat: Range<usize>) -> Option<Vec<f32>> {
     let q = &mut x[quat];
     let n = q.iter().map(|v| v * v).sum::<f32>().sqrt();
-    if n.is_nan() || n < MIN_QUAT_NORM {
+    if !n.is_finite() {
+        return Some(x);
+    }
+    if n < MIN_QUAT_NORM {
         return None;
     }
     for v in q.iter_mut() {
