@@ -693,14 +693,9 @@ fn a_digit360_cgp_run_trains_and_evaluates() {
     let s: serde_json::Value =
         serde_json::from_slice(&read(&out.join("summary.json"))).expect("json");
     let g = &s["grounding"];
-    // a 10-step policy flails (with rotations outside the normaliser its orientations
-    // are as wide as the noise), so an episode may end early: every metric is measured,
-    // at most once a step
-    let steps: u64 = records(&out).iter().map(|r| r.steps as u64).sum();
     for key in ["latent_mae", "image_mae", "state_pos_err_m"] {
         let m = &g[key];
-        let n = m["n"].as_u64().unwrap_or(0);
-        assert!(n >= 1 && n <= steps, "{key}: {m}, {steps} steps");
+        assert!(m["n"].as_u64().unwrap_or(0) > 10, "{key}: {m}");
         assert!(m["mean"].as_f64().is_some_and(f64::is_finite), "{key}: {m}");
     }
     assert!(g["tactile_mae_n"].is_null(), "no taxels on the Allegro");

@@ -140,9 +140,9 @@ mod tests {
     fn the_hemisphere_follows_the_reference_where_w_would_flip() {
         // a palm-down reference: 180° about x from the world frame (w = 0)
         let reference = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-        // turning 30° either way about z from it crosses w = 0 ...
+        // turning 30° either way about x from it crosses w = 0 ...
         let turn = |deg: f64| {
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), deg.to_radians()) * reference
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), deg.to_radians()) * reference
         };
         let (a, b) = (turn(-30.0), turn(30.0));
         let (ca, cb) = (canonical_wxyz(&a), canonical_wxyz(&b));

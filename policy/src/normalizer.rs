@@ -94,20 +94,6 @@ impl MinMaxNormalizer {
         })
     }
 
-    /// The same normaliser with dimensions `dims` left as they are (scale 1, offset 0):
-    /// diffusion_policy's identity normaliser for rotations (a quaternion or rot6D is
-    /// already in [−1, 1], and a range fitted on the demos would clip orientations outside
-    /// theirs). An out-of-range part of `dims` is ignored.
-    #[must_use]
-    pub fn with_identity(mut self, dims: std::ops::Range<usize>) -> Self {
-        let end = dims.end.min(self.dim());
-        for i in dims.start.min(end)..end {
-            self.scale[i] = 1.0;
-            self.offset[i] = 0.0;
-        }
-        self
-    }
-
     /// Row width.
     pub fn dim(&self) -> usize {
         self.scale.len()

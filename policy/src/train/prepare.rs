@@ -4,12 +4,7 @@
 //! batch or a live [`cgp_env::observation::ObservationHistory`]) into an [`ObsBatch`].
 //!
 //! **Normalisation** (diffusion_policy's `LinearNormalizer`, mode `limits`):
-//! - state and target: per dimension onto [−1, 1], except the rotations, which stay as
-//!   they are (the state's quaternion and the target's rot6D, already in [−1, 1]), as
-//!   diffusion_policy's identity normaliser leaves them: a range fitted on the demos, then
-//!   the sampler's clip to [−1, 1], would forbid orientations outside the demos'. A
-//!   checkpoint stores its normalisers, so one fitted before this rule loads and plans
-//!   as it was trained;
+//! - state and target: per dimension onto [−1, 1];
 //! - taxel forces: per force component (normal, shear-x, shear-y) over all taxels, so that
 //!   a taxel that is rarely touched is not blown up to full range by its own tiny maximum;
 //! - camera images and Digit360 images: `v ↦ 2·v/255 − 1` (no statistics);
@@ -23,7 +18,6 @@
 use std::collections::BTreeMap;
 
 use cgp_data::Dataset;
-use cgp_env::spaces::{Layout, names};
 
 use super::sampler::{Column, ReplayArray, ReplayData, SamplerError};
 use crate::methods::Method;
@@ -178,21 +172,9 @@ impl Normalizers {
             }) => Some(fit(TACTILE, v, *row_shape.last().unwrap_or(&1))?),
             _ => None,
         };
-        // x = [ee_pos, ee_quat, hand], a = [ee_pos, ee_rot6d, hand] (cgp_env::spaces); widths
-        // of another layout leave every dimension min-max
-        let n_hand = sd.saturating_sub(Layout::state(0).dim());
-        let (state_layout, target_layout) = (Layout::state(n_hand), Layout::target(n_hand));
-        let (quat, rot6d) = if state_layout.dim() == sd && target_layout.dim() == ad {
-            (
-                state_layout.slice_of(names::EE_QUAT),
-                target_layout.slice_of(names::EE_ROT6D),
-            )
-        } else {
-            (0..0, 0..0)
-        };
         Ok(Self {
-            state: fit(STATE, state, sd)?.with_identity(quat),
-            action: fit(TARGET, target, ad)?.with_identity(rot6d),
+            state: fit(STATE, state, sd)?,
+            action: fit(TARGET, target, ad)?,
             tactile,
             latent: None,
             mapping: None,
@@ -219,53 +201,5 @@ impl Normalizers {
             arrays.insert(key, array);
         }
         Ok(ReplayData::from_arrays(ends, arrays)?)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn array(values: Vec<f32>, width: usize) -> ReplayArray {
-        ReplayArray {
-            row_shape: vec![width],
-            data: Column::F32(values),
-        }
-    }
-
-    /// diffusion_policy's rule: positions and joints min-max, rotations as they are.
-    #[test]
-    fn rotations_are_left_out_of_the_min_max_normaliser() {
-        let n_hand = 2;
-        let (sd, ad) = (Layout::state(n_hand).dim(), Layout::target(n_hand).dim());
-        let rows = 3;
-        let state: Vec<f32> = (0..rows * sd).map(|i| (i % 7) as f32 * 0.1).collect();
-        let target: Vec<f32> = (0..rows * ad).map(|i| (i % 5) as f32 * 0.2 - 0.3).collect();
-        let data = ReplayData::from_arrays(
-            vec![rows],
-            BTreeMap::from([
-                (STATE.to_owned(), array(state, sd)),
-                (TARGET.to_owned(), array(target, ad)),
-            ]),
-        )
-        .expect("data");
-        let norms = Normalizers::fit(&data).expect("fits");
-        let quat = Layout::state(n_hand).slice_of(names::EE_QUAT);
-        let rot6d = Layout::target(n_hand).slice_of(names::EE_ROT6D);
-        for i in 0..sd {
-            let identity = norms.state.scale[i] == 1.0 && norms.state.offset[i] == 0.0;
-            assert_eq!(identity, quat.contains(&i), "state dimension {i}");
-        }
-        for i in 0..ad {
-            let identity = norms.action.scale[i] == 1.0 && norms.action.offset[i] == 0.0;
-            assert_eq!(identity, rot6d.contains(&i), "target dimension {i}");
-        }
-        // a checkpoint's stored normaliser (here one fitted before the rule, every
-        // dimension min-max) comes back as it was saved, so it plans as it was trained
-        let old = fit(STATE, &[0.0, 1.0, 0.5, 0.25], 2).expect("fits");
-        let json = serde_json::to_string(&old).expect("serialises");
-        let back: crate::normalizer::MinMaxNormalizer =
-            serde_json::from_str(&json).expect("parses");
-        assert_eq!(back, old);
     }
 }

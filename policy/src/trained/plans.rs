@@ -391,9 +391,9 @@ mod quat_tests {
             Some(1.0)
         );
         assert!(normalized_quat(rows[1].clone(), quat.clone()).is_none());
-        assert!(
-            normalized_quat(vec![0.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, 0.0], quat.clone()).is_none()
-        );
+        // a NaN stays NaN, for the plan's finiteness check to report
+        let nan = normalized_quat(vec![0.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, 0.0], quat.clone());
+        assert!(nan.is_some_and(|x| x[3].is_nan()));
         // row 1: rows 0 and 2 are both one away; the earlier wins
         let fixed = repair_quat(rows[1].clone(), quat.clone(), 1, 3, |k| rows[k].clone());
         assert_eq!(
