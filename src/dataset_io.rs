@@ -40,10 +40,7 @@ impl CollectMeta {
         let robot = env.env().robot().spec();
         let control = env.env().controller().config();
         let image = [camera.height, camera.width, 3];
-        let reference = cgp_env::rotation::hemisphere_wxyz(
-            &env.env().robot().ee_reference,
-            &env.env().robot().ee_reference,
-        );
+        let reference = cgp_env::rotation::wxyz(&env.env().robot().ee_reference);
         let tactile = match robot.tactile_kind {
             cgp_env::robot::TactileKind::TaxelArray => DType::F32,
             cgp_env::robot::TactileKind::Digit360 => DType::U8,

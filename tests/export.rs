@@ -37,14 +37,7 @@ fn a_zarr2_export_reads_back_with_zarr_2_equal_to_its_source() {
     );
     // what zarr 2 needs to see a group and an array
     assert!(out.join(".zgroup").is_file() && out.join("data/action/.zarray").is_file());
-    assert!(
-        !dir.read_dir().expect("dir").any(|e| e
-            .expect("entry")
-            .file_name()
-            .to_string_lossy()
-            .contains(".tmp-")),
-        "no temporary left"
-    );
+    assert_no_temporary(&dir);
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_export.py");
     let check = std::process::Command::new("python3")
         .args([script, "--dataset", arg(&data), "--zarr2", arg(&out)])
@@ -89,6 +82,19 @@ fn a_zarr2_export_reads_back_with_zarr_2_equal_to_its_source() {
         String::from_utf8_lossy(&check.stdout)
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Asserts that no export temporary (`.<name>.tmp-<pid>`) is left in `dir`.
+fn assert_no_temporary(dir: &std::path::Path) {
+    assert!(
+        !dir.read_dir().expect("dir").any(|e| e
+            .expect("entry")
+            .file_name()
+            .to_string_lossy()
+            .contains(".tmp-")),
+        "no temporary left in {}",
+        dir.display()
+    );
 }
 
 /// Runs `scripts/check_export.py` with `args`; whether it passed, and its report.
@@ -242,14 +248,7 @@ fn an_odd_camera_size_is_refused_by_the_lerobot_export_naming_it() {
     );
     assert!(!text.contains("panicked"), "{text}");
     assert!(!out.exists(), "nothing half-written");
-    assert!(
-        !dir.read_dir().expect("dir").any(|e| e
-            .expect("entry")
-            .file_name()
-            .to_string_lossy()
-            .contains(".tmp-")),
-        "no temporary left"
-    );
+    assert_no_temporary(&dir);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

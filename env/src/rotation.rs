@@ -80,10 +80,15 @@ pub fn rotation_from_rot6d(values: &[f64; 6]) -> Result<Rotation3<f64>, Rot6dErr
     ])))
 }
 
+/// Returns MuJoCo's `(w, x, y, z)` of a unit quaternion, with its sign as stored.
+pub fn wxyz(q: &UnitQuaternion<f64>) -> [f64; 4] {
+    let c = q.quaternion().coords; // nalgebra stores (i, j, k, w)
+    [c[3], c[0], c[1], c[2]]
+}
+
 /// Returns the sign-canonical `(w, x, y, z)` of a unit quaternion.
 pub fn canonical_wxyz(q: &UnitQuaternion<f64>) -> [f64; 4] {
-    let c = q.quaternion().coords; // nalgebra stores (i, j, k, w)
-    let wxyz = [c[3], c[0], c[1], c[2]];
+    let wxyz = wxyz(q);
     let first_nonzero = wxyz.iter().copied().find(|v| *v != 0.0).unwrap_or(1.0);
     if first_nonzero < 0.0 {
         wxyz.map(|v| -v)
@@ -97,8 +102,7 @@ pub fn canonical_wxyz(q: &UnitQuaternion<f64>) -> [f64; 4] {
 /// continuous quaternion. Exactly 180° away (a zero dot product) it is [`canonical_wxyz`].
 pub fn hemisphere_wxyz(q: &UnitQuaternion<f64>, reference: &UnitQuaternion<f64>) -> [f64; 4] {
     let dot = q.quaternion().coords.dot(&reference.quaternion().coords);
-    let c = q.quaternion().coords; // (i, j, k, w)
-    let wxyz = [c[3], c[0], c[1], c[2]];
+    let wxyz = wxyz(q);
     if dot > 0.0 {
         wxyz
     } else if dot < 0.0 {
