@@ -29,6 +29,45 @@ pub struct DatasetOrigin {
     pub episodes: usize,
     /// Each episode's seed (`meta/episode_seed`).
     pub episode_seeds: Vec<u64>,
+    /// The reference orientation whose hemisphere the dataset's state quaternions take
+    /// (its `state_quat_reference_wxyz`); `None` for a dataset collected before that rule,
+    /// whose quaternions take w ≥ 0 (see [`QuatRule`]).
+    #[serde(default)]
+    pub state_quat_reference_wxyz: Option<Vec<f64>>,
+}
+
+/// The sign rule of the state quaternions a policy was trained on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QuatRule {
+    /// On the hemisphere of the robot's home orientation, as the environment observes them
+    /// now.
+    HomeHemisphere,
+    /// w ≥ 0: datasets collected before the hemisphere rule (no
+    /// `state_quat_reference_wxyz`). A policy trained on them gets its live states in the
+    /// same form (migrated on the way in), so its old checkpoints keep working.
+    WNonNegative,
+}
+
+impl QuatRule {
+    /// The rule of a run trained on `origin` (a run without `dataset.json` predates it and
+    /// the hemisphere rule both).
+    #[must_use]
+    pub fn of(origin: Option<&DatasetOrigin>) -> Self {
+        match origin {
+            Some(o) if o.state_quat_reference_wxyz.is_some() => Self::HomeHemisphere,
+            _ => Self::WNonNegative,
+        }
+    }
+
+    /// Puts the quaternion `x[quat]` (wxyz) of a state in this rule's form, in place.
+    pub fn apply(self, x: &mut [f64], quat: std::ops::Range<usize>) {
+        if self == Self::WNonNegative
+            && let Some(q) = x.get_mut(quat)
+            && q.first().is_some_and(|&w| w < 0.0)
+        {
+            q.iter_mut().for_each(|v| *v = -*v);
+        }
+    }
 }
 
 impl DatasetOrigin {
@@ -59,6 +98,9 @@ impl DatasetOrigin {
             seed: attrs.get("seed").and_then(serde_json::Value::as_u64),
             episodes: dataset.num_episodes(),
             episode_seeds,
+            state_quat_reference_wxyz: attrs
+                .get("state_quat_reference_wxyz")
+                .and_then(|v| serde_json::from_value(v.clone()).ok()),
         })
     }
 
@@ -75,5 +117,37 @@ impl DatasetOrigin {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
             Err(e) => Err(format!("{}: {e}", path.display())),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run trained before the hemisphere rule (its dataset.json lacks the reference)
+    /// is migrated, not misread: its live quaternions are put back to w ≥ 0.
+    #[test]
+    fn an_old_runs_quaternions_are_migrated_to_its_w_non_negative_rule() {
+        let old = r#"{"path":"d","task":"box-flip","robot":"ur5e_dg5f","seed":0,"episodes":2,"episode_seeds":[1,2]}"#;
+        let origin: DatasetOrigin = serde_json::from_str(old).expect("an old dataset.json parses");
+        assert_eq!(origin.state_quat_reference_wxyz, None);
+        assert_eq!(QuatRule::of(Some(&origin)), QuatRule::WNonNegative);
+        assert_eq!(QuatRule::of(None), QuatRule::WNonNegative);
+        let new = DatasetOrigin {
+            state_quat_reference_wxyz: Some(vec![0.0, 0.7071, 0.7071, 0.0]),
+            ..origin
+        };
+        assert_eq!(QuatRule::of(Some(&new)), QuatRule::HomeHemisphere);
+        // x = [p (3), q (4), hand]: q with w < 0 flips for the old rule only
+        let x = vec![0.1, 0.2, 0.3, -0.2, 0.6, 0.7, 0.3, 0.5];
+        let mut a = x.clone();
+        QuatRule::WNonNegative.apply(&mut a, 3..7);
+        assert_eq!(a, vec![0.1, 0.2, 0.3, 0.2, -0.6, -0.7, -0.3, 0.5]);
+        let mut b = x.clone();
+        QuatRule::HomeHemisphere.apply(&mut b, 3..7);
+        assert_eq!(b, x);
+        let mut c = a.clone();
+        QuatRule::WNonNegative.apply(&mut c, 3..7);
+        assert_eq!(c, a, "idempotent");
     }
 }

@@ -93,6 +93,8 @@ pub struct TrainedPolicy {
     seed: u64,
     calls: u64,
     threads: usize,
+    /// The sign rule of the quaternions it was trained on (live states are put in it).
+    quat_rule: crate::run_info::QuatRule,
 }
 
 /// Reads a run folder's `config.json`.
@@ -198,7 +200,14 @@ impl TrainedPolicy {
                 Networks::Cgp(Box::new(cgp))
             }
         };
-        Self::assemble(run, norms, nets, device, checkpoint.to_owned())
+        let origin =
+            crate::run_info::DatasetOrigin::read(run_dir).map_err(|reason| LoadError::Config {
+                path: run_dir.join(crate::run_info::DATASET_JSON),
+                reason,
+            })?;
+        let mut policy = Self::assemble(run, norms, nets, device, checkpoint.to_owned())?;
+        policy.quat_rule = crate::run_info::QuatRule::of(origin.as_ref());
+        Ok(policy)
     }
 
     fn assemble(
@@ -222,7 +231,15 @@ impl TrainedPolicy {
             checkpoint,
             calls: 0,
             threads: 1,
+            quat_rule: crate::run_info::QuatRule::HomeHemisphere,
         })
+    }
+
+    /// The sign rule of the state quaternions this policy was trained on; live states
+    /// are put in that form before they are normalised.
+    #[must_use]
+    pub fn quat_rule(&self) -> crate::run_info::QuatRule {
+        self.quat_rule
     }
 
     /// A policy with freshly initialised (untrained) networks and identity normalisers:

@@ -32,6 +32,8 @@ impl TrainedPolicy {
         let mut images: Vec<Vec<u8>> = vec![Vec::new(); spec.cameras.len()];
         let mut tactile_f = Vec::new();
         let mut tactile_b = Vec::new();
+        let quat =
+            cgp_env::spaces::Layout::state(spec.n_hand).slice_of(cgp_env::spaces::names::EE_QUAT);
         for o in history.window() {
             if o.state.len() != spec.state_dim {
                 return Err(bad(format!(
@@ -41,6 +43,7 @@ impl TrainedPolicy {
                 )));
             }
             let mut x = o.state.clone();
+            self.quat_rule.apply(&mut x, quat.clone());
             self.norms
                 .state
                 .normalize(&mut x)
