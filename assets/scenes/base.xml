@@ -58,8 +58,10 @@
       <geom name="table_leg_4" type="box" size="0.025 0.025 0.355" pos="-0.25 -0.4 -0.395" material="cgp_table_leg"/>
     </body>
 
-    <!-- agent view: from the front-right of the table, looking back at the workspace and the
-         hand (aimed at (0.5, 0, 0.86)) -->
-    <camera name="agentview" pos="1.05 -0.5 1.25" xyaxes="0.6727 0.7399 0 -0.3438 0.3125 0.8855" fovy="55"/>
+    <!-- agent view: from the front-right of the table, framed on the workspace (every task's
+         object area, x 0.45-0.68, y -0.12-0.28 m, and the hand above it): aimed at
+         (0.57, 0.06, 0.87) from 0.62 m, fovy 45. A box-flip box spans about 10 px of the
+         160-px view (75 px of area; 6 px and 24 px with the earlier, wider view) -->
+    <camera name="agentview" pos="0.976 -0.309 1.158" xyaxes="0.6727 0.7399 0 -0.3438 0.3125 0.8855" fovy="45"/>
   </worldbody>
 </mujoco>
