@@ -106,14 +106,16 @@ fn dg5f(profile: &Profile) -> DataSpec {
     }
 }
 
-/// Synthetic observation windows: a valid state, random images and contact forces.
-fn raw_obs(spec: &DataSpec, batch: usize, frames: usize, seed: u64) -> RawObs<'static> {
+/// Synthetic observation windows of `spec`'s shapes: a valid state (position, unit
+/// quaternion, hand joints), random images and random taxel forces or Digit360 images.
+pub fn raw_obs(spec: &DataSpec, batch: usize, frames: usize, seed: u64) -> RawObs<'static> {
     let mut rng = SplitMix64::new(seed);
     let n = batch * frames;
     let mut state = Vec::with_capacity(n * spec.state_dim);
+    let pose = [0.1, -0.2, 0.3, 1.0, 0.0, 0.0, 0.0];
     for _ in 0..n {
-        state.extend([0.1, -0.2, 0.3, 1.0, 0.0, 0.0, 0.0]);
-        state.extend((0..spec.n_hand).map(|_| rng.below(1000) as f32 / 1000.0 - 0.5));
+        state.extend(pose.iter().take(spec.state_dim));
+        state.extend((pose.len()..spec.state_dim).map(|_| rng.below(1000) as f32 / 1000.0 - 0.5));
     }
     let [h, w] = spec.image_size;
     let image = |rng: &mut SplitMix64| -> Vec<u8> {
@@ -124,16 +126,25 @@ fn raw_obs(spec: &DataSpec, batch: usize, frames: usize, seed: u64) -> RawObs<'s
         .iter()
         .map(|_| Cow::Owned(image(&mut rng)))
         .collect();
-    let tactile: Vec<f32> = (0..n * 748 * 3)
-        .map(|_| rng.below(1000) as f32 / 500.0 - 1.0)
-        .collect();
+    let tactile = spec.tactile.map(|t| match t {
+        TactileSpec::Array { taxels } => RawTactile::Array(Cow::Owned(
+            (0..n * taxels * 3)
+                .map(|_| rng.below(1000) as f32 / 500.0 - 1.0)
+                .collect(),
+        )),
+        TactileSpec::Digit { sensors, size } => RawTactile::Digit(Cow::Owned(
+            (0..n * sensors * size * size * 3)
+                .map(|_| rng.below(256) as u8)
+                .collect(),
+        )),
+    });
     RawObs {
         batch,
         frames,
         state,
         images,
         image_size: spec.image_size,
-        tactile: spec.tactile.map(|_| RawTactile::Array(Cow::Owned(tactile))),
+        tactile,
     }
 }
 
@@ -150,11 +161,16 @@ fn peak_rss_mib() -> f64 {
         .map_or(f64::NAN, |kib| kib / 1024.0)
 }
 
-fn latency(
-    policy: &mut TrainedPolicy,
+/// The median of each part of one replanning of `raw` (one true batch), over `repeats`
+/// timed calls after a warm-up, ms: (encode, denoise, mapping, total).
+///
+/// # Errors
+/// A plan that fails.
+pub fn plan_timing_ms(
+    policy: &TrainedPolicy,
     raw: &RawObs<'_>,
     repeats: usize,
-) -> anyhow::Result<(f64, f64)> {
+) -> anyhow::Result<[f64; 4]> {
     let seeds: Vec<PlanSeed> = (0..raw.batch as u64)
         .map(|episode_seed| PlanSeed {
             episode_seed,
@@ -163,14 +179,28 @@ fn latency(
         .collect();
     let options = PlanOptions::default();
     policy.plan_raw(raw, &seeds, options)?; // warm-up
-    let (mut total, mut denoise) = (Vec::new(), Vec::new());
+    let mut parts: [Vec<f64>; 4] = Default::default();
     for _ in 0..repeats.max(1) {
         let plans = policy.plan_raw(raw, &seeds, options)?;
-        let timing = plans.first().context("empty plan batch")?.timing;
-        total.push(timing.total_secs * 1e3);
-        denoise.push(timing.denoise_secs * 1e3);
+        let t = plans.first().context("empty plan batch")?.timing;
+        for (v, x) in
+            parts
+                .iter_mut()
+                .zip([t.encode_secs, t.denoise_secs, t.mapping_secs, t.total_secs])
+        {
+            v.push(x * 1e3);
+        }
     }
-    Ok((median(&mut total), median(&mut denoise)))
+    Ok(parts.map(|mut v| median(&mut v)))
+}
+
+fn latency(
+    policy: &mut TrainedPolicy,
+    raw: &RawObs<'_>,
+    repeats: usize,
+) -> anyhow::Result<(f64, f64)> {
+    let [_, denoise, _, total] = plan_timing_ms(policy, raw, repeats)?;
+    Ok((total, denoise))
 }
 
 /// The median wall time of planning `rows` (batch-1 observations) as `act_batch` does:

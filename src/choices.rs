@@ -79,7 +79,7 @@ mod tests {
     #[test]
     fn per_task_profile_settings_name_registered_tasks() {
         let tasks = cgp_tasks::task_names();
-        for name in ["paper", "cpu"] {
+        for name in cgp_policy::profile::BUILTIN_PROFILES {
             let p = cgp_policy::profile::Profile::builtin(name).expect("valid");
             for vae in [&p.tactile_array_vae, &p.digit_vae] {
                 for task in vae.kl_weight_by_task.keys() {

@@ -5,8 +5,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use crate::{
-    bench, collect, demo, doctor, eval_cmd, export, info, plot_cmd, record, replay, robots,
-    sensors, tasks_cmd, train_cmd,
+    bench, collect, compare_cmd, demo, doctor, eval_cmd, export, info, pipeline_cmd, plot_cmd,
+    record, replay, robots, sensors, tasks_cmd, train_cmd,
 };
 
 /// cgp: Contact-Grounded Policy in MuJoCo, headless.
@@ -48,8 +48,14 @@ pub enum Command {
     /// Roll trained policies out in the task, in parallel: success rates and
     /// contact-grounding metrics, deterministic, resumable and shardable.
     Eval(eval_cmd::EvalArgs),
+    /// Tabulate finished evals as the paper's success table (95 % intervals, the
+    /// demonstrator's reference row), with charts, grounding metrics and inference time.
+    Compare(compare_cmd::CompareArgs),
     /// Merge the shard folders of one eval into one (equal to an unsharded run).
     Merge(eval_cmd::MergeArgs),
+    /// Collect, train the three methods, evaluate and compare, as one resumable run
+    /// (`--preset quick` is a smoke run of minutes).
+    Pipeline(pipeline_cmd::PipelineArgs),
     /// Run a benchmark and print the measured figures.
     Bench(bench::BenchArgs),
     /// Print a shell completion script (e.g. `cgp completions bash > ~/.local/share/bash-completion/completions/cgp`).
@@ -89,6 +95,8 @@ pub fn main() -> ExitCode {
         Command::Plot(args) => plot_cmd::run(&args),
         Command::Eval(args) => eval_cmd::run(&args),
         Command::Merge(args) => eval_cmd::merge(&args),
+        Command::Compare(args) => compare_cmd::run(&args),
+        Command::Pipeline(args) => pipeline_cmd::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Completions(args) => completions(&args),
     };

@@ -270,7 +270,7 @@ fn bad_arguments_of_every_subcommand_are_named_without_a_panic() {
                 "--profile",
                 "bogus",
             ],
-            &["bogus", "paper, cpu"],
+            &["bogus", "paper, cpu, quick"],
         ),
         row(
             &[
@@ -438,6 +438,43 @@ fn bad_arguments_of_every_subcommand_are_named_without_a_panic() {
             &[missing],
         ),
         row(&["merge", missing, "--out", o], &[missing]),
+        // compare and pipeline
+        row(&["compare", "--evals", missing, "--out", o], &[missing]),
+        row(
+            &["compare", "--evals", d, "--out", o],
+            &[d, "not a finished `cgp eval` folder"],
+        ),
+        row(&["compare", "--out", o], &["--evals"]),
+        row(
+            &[
+                "pipeline", "--task", "box-flip", "--preset", "turbo", "--out", o,
+            ],
+            &["turbo", "quick"],
+        ),
+        row(
+            &["pipeline", "--task", "box-flip", "--demos", "0", "--out", o],
+            &["--demos 0"],
+        ),
+        row(
+            &["pipeline", "--task", "box-flip", "--last", "9", "--out", o],
+            &["--last 9", "checkpoint_keep"],
+        ),
+        row(
+            &[
+                "pipeline",
+                "--task",
+                "box-flip",
+                "--profile",
+                "bogus",
+                "--out",
+                o,
+            ],
+            &["bogus"],
+        ),
+        row(
+            &["pipeline", "--task", "box-flip", "--out", d],
+            &["not empty and holds no pipeline"],
+        ),
         // plot, info, export, completions
         row(&["plot", "--run", missing], &[missing]),
         row(&["plot", "--run", d], &["no loss_<stage>.jsonl"]),

@@ -10,6 +10,7 @@ use super::record::{
     self, EPISODES_JSONL, EVAL_JSON, EvalFile, EvalRecord, JsonLines, SUMMARY_JSON, Shard, Summary,
     read_json, summarize, write_json_atomic,
 };
+use crate::provenance::{PROVENANCE_JSON, Provenance};
 
 /// Merges shard folders into `out`: the records of every shard of one eval, in job order,
 /// and the summary recomputed from them, equal to a single run's.
@@ -87,5 +88,15 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<Summary> {
     }
     let summary = summarize(&file, &all, total);
     write_json_atomic(&out.join(SUMMARY_JSON), &summary)?;
+    // where and when the shards ran, for `cgp compare`
+    let parts: Vec<Provenance> = dirs
+        .iter()
+        .map(|d| d.join(PROVENANCE_JSON))
+        .filter(|p| p.is_file())
+        .map(|p| read_json(&p))
+        .collect::<anyhow::Result<_>>()?;
+    if let Some(p) = Provenance::combine(&parts) {
+        write_json_atomic(&out.join(PROVENANCE_JSON), &p)?;
+    }
     Ok(summary)
 }

@@ -298,6 +298,11 @@ pub fn run_with(
     if throughput.episodes > 0 {
         // a resumed eval that had nothing left to do keeps the timing of the run that did
         write_json_atomic(&out.join(TIMING_JSON), &throughput)?;
+        let device = crate::provenance::device_label(&prepared.config.device);
+        write_json_atomic(
+            &out.join(crate::provenance::PROVENANCE_JSON),
+            &crate::provenance::Provenance::now(&device),
+        )?;
     }
     Ok(Finished {
         summary,

@@ -22,6 +22,11 @@ const fn default_shards() -> usize {
 pub const PAPER_TOML: &str = include_str!("../../profiles/paper.toml");
 /// The built-in `cpu` profile (about an hour of training on 2 cores).
 pub const CPU_TOML: &str = include_str!("../../profiles/cpu.toml");
+/// The shipped `quick` profile: a smoke run of the pipeline in minutes (its policies do not
+/// learn the task).
+pub const QUICK_TOML: &str = include_str!("../../profiles/quick.toml");
+/// The built-in profiles' names.
+pub const BUILTIN_PROFILES: [&str; 3] = ["paper", "cpu", "quick"];
 
 /// A bad profile, named.
 #[derive(Debug, thiserror::Error)]
@@ -57,7 +62,7 @@ pub enum ProfileError {
     #[error("no built-in profile {0:?} (built-in: paper, cpu)")]
     Unknown(String),
     /// Neither a built-in profile nor an existing file.
-    #[error("profile {0:?} is neither a built-in profile (paper, cpu) nor a file")]
+    #[error("profile {0:?} is neither a built-in profile (paper, cpu, quick) nor a file")]
     NotFound(String),
 }
 
@@ -238,7 +243,7 @@ impl Profile {
         p
     }
 
-    /// A built-in profile: `paper` or `cpu`.
+    /// A built-in profile: `paper`, `cpu` or `quick`.
     ///
     /// # Errors
     /// [`ProfileError::Unknown`], or a parse/validation error (a bug in the shipped file).
@@ -246,6 +251,7 @@ impl Profile {
         match name {
             "paper" => Self::from_toml_str(PAPER_TOML, "paper.toml"),
             "cpu" => Self::from_toml_str(CPU_TOML, "cpu.toml"),
+            "quick" => Self::from_toml_str(QUICK_TOML, "quick.toml"),
             other => Err(ProfileError::Unknown(other.to_owned())),
         }
     }
@@ -323,7 +329,7 @@ mod tests {
     /// 1e-4 for dish wiping, 5e-5 for the Digit360 tasks.
     #[test]
     fn the_kl_weight_follows_the_task_as_in_the_paper() {
-        for name in ["paper", "cpu"] {
+        for name in BUILTIN_PROFILES {
             let p = Profile::builtin(name).expect("valid");
             let array = |task| p.for_task(task).tactile_array_vae.kl_weight;
             let digit = |task| p.for_task(task).digit_vae.kl_weight;
@@ -348,7 +354,7 @@ mod tests {
 
     #[test]
     fn the_built_in_profiles_parse_and_round_trip_through_toml() {
-        for name in ["paper", "cpu"] {
+        for name in BUILTIN_PROFILES {
             let p = Profile::builtin(name).expect("built-in profile is valid");
             assert_eq!(p.name, name);
             let text = p.to_toml_string().expect("serialises");

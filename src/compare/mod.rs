@@ -1,0 +1,346 @@
+//! `cgp compare`: the success table of finished evals, laid out as the paper's Table I
+//! (tasks as columns; the methods and the scripted-demonstrator reference as rows), with
+//! each cell's 95 % interval, protocol and provenance; the contact-grounding metrics per
+//! method and task; and, measured here, the inference time per method (the paper's
+//! Fig. 8). Written as Markdown, CSV, JSON and PNG charts into one folder:
+//!
+//! ```text
+//! OUT/comparison.md      the table, the paper's beside it, grounding, inference time
+//! OUT/comparison.csv     one row per (task, method or demonstrator)
+//! OUT/comparison.json    everything above, as data
+//! OUT/success.png        bars with their 95 % intervals
+//! OUT/inference.png      encode / denoise / mapping per method (with --inference-repeats > 0)
+//! ```
+//!
+//! **A cell.** An eval of K checkpoints × N episodes gives the paper's figure, the mean of
+//! the K per-checkpoint rates, and the 95 % Wilson interval of all K · N episodes pooled
+//! (with N equal per checkpoint the pooled rate equals the mean). It is labelled "K × N",
+//! and **reduced** when it has fewer than the paper's 5 × 50. The demonstrator's cell is its
+//! collection's success over attempts (`cgp collect`'s report in the dataset), which ran on
+//! the collection seeds, not the evaluation's.
+//!
+//! Everything but the inference figure is a pure function of the eval folders: the same
+//! folders give the same bytes.
+
+pub mod chart;
+pub mod inference;
+mod paper;
+pub mod render;
+#[cfg(test)]
+mod tests;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use cgp_policy::methods::{METHODS, Method};
+use serde::{Deserialize, Serialize};
+
+use crate::dataset_io::{COLLECTION_ATTR, CollectReport};
+use crate::eval::metrics::GroundingSummary;
+use crate::eval::record::{SUMMARY_JSON, Summary, read_json};
+use crate::provenance::{PROVENANCE_JSON, Provenance};
+use crate::stats::{Z_95, wilson_interval};
+
+pub use paper::{PAPER_TABLE, PaperColumn};
+
+/// The paper's protocol: the last 5 checkpoints, 50 rollouts each.
+pub const PAPER_CHECKPOINTS: usize = 5;
+/// Rollouts per checkpoint in the paper's protocol.
+pub const PAPER_EPISODES: usize = 50;
+
+/// File names in a comparison folder.
+pub const COMPARISON_MD: &str = "comparison.md";
+/// The CSV table.
+pub const COMPARISON_CSV: &str = "comparison.csv";
+/// Everything, as JSON.
+pub const COMPARISON_JSON: &str = "comparison.json";
+/// The success chart.
+pub const SUCCESS_PNG: &str = "success.png";
+/// The inference-time chart.
+pub const INFERENCE_PNG: &str = "inference.png";
+
+/// The row label of the scripted demonstrator.
+pub const DEMONSTRATOR: &str = "demonstrator";
+
+/// One method's result on one task.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    /// The task.
+    pub task: String,
+    /// The method's name, or [`DEMONSTRATOR`].
+    pub method: String,
+    /// The paper's figure: the mean of the per-checkpoint success rates.
+    pub rate: f64,
+    /// 95 % Wilson interval of all episodes pooled.
+    pub ci95: [f64; 2],
+    /// Successful episodes.
+    pub successes: u64,
+    /// Episodes.
+    pub episodes: u64,
+    /// Checkpoints evaluated (0 for the demonstrator).
+    pub checkpoints: usize,
+    /// Episodes per checkpoint.
+    pub episodes_per_checkpoint: usize,
+    /// "K × N" (or "N attempts" for the demonstrator), "reduced" when below 5 × 50.
+    pub protocol: String,
+    /// Fewer than the paper's 5 checkpoints × 50 rollouts.
+    pub reduced: bool,
+    /// The training profile (empty for the demonstrator).
+    pub profile: String,
+    /// Training steps of the last evaluated checkpoint.
+    pub last_step: u64,
+    /// Failures by kind.
+    pub failures: BTreeMap<String, u64>,
+    /// Where and when it was measured (absent for an eval written before provenance).
+    pub provenance: Option<Provenance>,
+    /// The eval folder or dataset it came from.
+    pub source: String,
+}
+
+/// One eval's contact-grounding metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroundingRow {
+    /// The task.
+    pub task: String,
+    /// The method.
+    pub method: String,
+    /// The metrics over all its episodes.
+    pub grounding: GroundingSummary,
+}
+
+/// A comparison.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    /// The columns: tasks in registry order.
+    pub tasks: Vec<String>,
+    /// The rows: methods in table order, then the demonstrator where a dataset was given.
+    pub rows: Vec<String>,
+    /// Every cell.
+    pub cells: Vec<Cell>,
+    /// Grounding metrics per (task, method).
+    pub grounding: Vec<GroundingRow>,
+    /// The inference-time figure, when measured.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub inference: Option<Vec<inference::InferenceRow>>,
+}
+
+impl Comparison {
+    /// The cell of (`task`, `row`).
+    pub fn cell(&self, task: &str, row: &str) -> Option<&Cell> {
+        self.cells
+            .iter()
+            .find(|c| c.task == task && c.method == row)
+    }
+}
+
+fn protocol(checkpoints: usize, episodes: usize) -> (String, bool) {
+    let reduced = checkpoints < PAPER_CHECKPOINTS || episodes < PAPER_EPISODES;
+    let text = format!("{checkpoints} × {episodes}");
+    if reduced {
+        (format!("{text}, reduced"), true)
+    } else {
+        (text, false)
+    }
+}
+
+/// The cell of one finished eval folder.
+///
+/// # Errors
+/// A folder without `summary.json`, an incomplete or sharded eval, or an unknown method,
+/// each named.
+pub fn eval_cell(dir: &Path) -> anyhow::Result<(Cell, GroundingRow)> {
+    let summary: Summary = read_json(&dir.join(SUMMARY_JSON))
+        .with_context(|| format!("{} is not a finished `cgp eval` folder", dir.display()))?;
+    if let Some(shard) = summary.shard {
+        bail!(
+            "{} holds shard {}/{} of an eval; merge the shards first (cgp merge)",
+            dir.display(),
+            shard.index,
+            shard.count
+        );
+    }
+    let id = &summary.eval;
+    let expected = (id.checkpoints.len() * id.episodes) as u64;
+    if !summary.complete || summary.success.episodes != expected {
+        bail!(
+            "{} is incomplete: {} of {expected} episodes; finish it with `cgp eval --resume`",
+            dir.display(),
+            summary.success.episodes
+        );
+    }
+    Method::from_name(&id.method).with_context(|| format!("{}", dir.display()))?;
+    let provenance_path = dir.join(PROVENANCE_JSON);
+    let provenance = if provenance_path.is_file() {
+        Some(read_json(&provenance_path)?)
+    } else {
+        None
+    };
+    let (text, reduced) = protocol(id.checkpoints.len(), id.episodes);
+    let cell = Cell {
+        task: id.task.clone(),
+        method: id.method.clone(),
+        rate: summary.mean_over_checkpoints,
+        ci95: summary.success.ci95,
+        successes: summary.success.successes,
+        episodes: summary.success.episodes,
+        checkpoints: id.checkpoints.len(),
+        episodes_per_checkpoint: id.episodes,
+        protocol: text,
+        reduced,
+        profile: id.profile.clone(),
+        last_step: id.checkpoints.last().map_or(0, |c| c.step),
+        failures: summary.failures.clone(),
+        provenance,
+        source: dir.display().to_string(),
+    };
+    let row = GroundingRow {
+        task: id.task.clone(),
+        method: id.method.clone(),
+        grounding: summary.grounding.clone(),
+    };
+    Ok((cell, row))
+}
+
+/// The demonstrator's cell from a collected dataset's report.
+///
+/// # Errors
+/// A dataset that does not open, or one without a collection report.
+pub fn demonstrator_cell(path: &Path) -> anyhow::Result<Cell> {
+    let data = cgp_data::Dataset::open(path)
+        .with_context(|| format!("--demos {}: not a dataset", path.display()))?;
+    let attrs = data.attrs();
+    let task = attrs
+        .get("task")
+        .and_then(|t| t.as_str())
+        .with_context(|| format!("--demos {}: the dataset names no task", path.display()))?
+        .to_owned();
+    let report: CollectReport = attrs
+        .get(COLLECTION_ATTR)
+        .and_then(|v| serde_json::from_value(v.clone()).ok())
+        .with_context(|| {
+            format!(
+                "--demos {}: no collection report (collected before cgp recorded one?)",
+                path.display()
+            )
+        })?;
+    if report.attempts == 0 {
+        bail!("--demos {}: the collection made no attempt", path.display());
+    }
+    let (lo, hi) = wilson_interval(report.successes, report.attempts, Z_95);
+    Ok(Cell {
+        task,
+        method: DEMONSTRATOR.to_owned(),
+        rate: report.success_rate(),
+        ci95: [lo, hi],
+        successes: report.successes,
+        episodes: report.attempts,
+        checkpoints: 0,
+        episodes_per_checkpoint: 0,
+        protocol: format!("{} collection attempts", report.attempts),
+        reduced: false,
+        profile: String::new(),
+        last_step: 0,
+        failures: report.failure_kinds.clone(),
+        provenance: None,
+        source: path.display().to_string(),
+    })
+}
+
+/// Builds the comparison of eval folders `evals` and demonstrator datasets `demos`.
+///
+/// # Errors
+/// No eval; an eval that is unfinished, sharded or unreadable; two evals (or datasets) of
+/// one (task, method), naming both.
+pub fn compare(evals: &[PathBuf], demos: &[PathBuf]) -> anyhow::Result<Comparison> {
+    if evals.is_empty() {
+        bail!("cgp compare: give at least one eval folder (--evals DIR...)");
+    }
+    let mut cells: Vec<Cell> = Vec::new();
+    let mut grounding = Vec::new();
+    let add = |cell: Cell, cells: &mut Vec<Cell>| -> anyhow::Result<()> {
+        if let Some(other) = cells
+            .iter()
+            .find(|c| c.task == cell.task && c.method == cell.method)
+        {
+            bail!(
+                "{} and {} are both {} on {}; give one per task and method",
+                other.source,
+                cell.source,
+                cell.method,
+                cell.task
+            );
+        }
+        cells.push(cell);
+        Ok(())
+    };
+    for dir in evals {
+        let (cell, row) = eval_cell(dir)?;
+        add(cell, &mut cells)?;
+        grounding.push(row);
+    }
+    for path in demos {
+        add(demonstrator_cell(path)?, &mut cells)?;
+    }
+    let tasks: Vec<String> = cgp_tasks::task_names()
+        .into_iter()
+        .filter(|t| cells.iter().any(|c| c.task == *t))
+        .map(str::to_owned)
+        .collect();
+    let mut rows: Vec<String> = METHODS
+        .iter()
+        .map(|m| m.name().to_owned())
+        .filter(|m| cells.iter().any(|c| &c.method == m))
+        .collect();
+    if cells.iter().any(|c| c.method == DEMONSTRATOR) {
+        rows.push(DEMONSTRATOR.to_owned());
+    }
+    let order = |task: &str, method: &str| {
+        (
+            tasks.iter().position(|t| t == task),
+            rows.iter().position(|r| r == method),
+        )
+    };
+    cells.sort_by_key(|c| order(&c.task, &c.method));
+    grounding.sort_by_key(|g| order(&g.task, &g.method));
+    Ok(Comparison {
+        tasks,
+        rows,
+        cells,
+        grounding,
+        inference: None,
+    })
+}
+
+/// Writes the comparison's files into `out` (created if missing); returns their paths.
+///
+/// # Errors
+/// I/O or drawing errors, naming the file.
+pub fn write(comparison: &Comparison, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut written = Vec::new();
+    let mut put = |name: &str, bytes: Vec<u8>| -> anyhow::Result<()> {
+        let path = out.join(name);
+        let tmp = out.join(format!("{name}.tmp"));
+        std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
+        written.push(path);
+        Ok(())
+    };
+    put(COMPARISON_MD, render::markdown(comparison).into_bytes())?;
+    put(COMPARISON_CSV, render::csv(comparison).into_bytes())?;
+    let mut json = serde_json::to_string_pretty(comparison)?;
+    json.push('\n');
+    put(COMPARISON_JSON, json.into_bytes())?;
+    put(
+        SUCCESS_PNG,
+        chart::success_png(comparison).with_context(|| format!("drawing {SUCCESS_PNG}"))?,
+    )?;
+    if let Some(rows) = comparison.inference.as_deref().filter(|r| !r.is_empty()) {
+        put(
+            INFERENCE_PNG,
+            chart::inference_png(rows).with_context(|| format!("drawing {INFERENCE_PNG}"))?,
+        )?;
+    }
+    Ok(written)
+}
