@@ -42,7 +42,7 @@ fn runs() -> &'static Runs {
                 .replace("mapping_steps = 150", "mapping_steps = 30")
                 .replace("diffusion_steps = 400", "diffusion_steps = 40")
                 .replace("checkpoint_every = 100", "checkpoint_every = 10")
-                .replace("checkpoint_keep = 3", "checkpoint_keep = 4")
+                .replace("checkpoint_keep = 5", "checkpoint_keep = 4")
         });
         let train = |method: &str| {
             let out = dir.join(method);

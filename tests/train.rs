@@ -455,7 +455,7 @@ fn resume_continues_bit_exactly_in_every_stage_on_any_thread_count() {
             .replace("mapping_steps = 150", "mapping_steps = 30")
             .replace("diffusion_steps = 400", "diffusion_steps = 30")
             .replace("checkpoint_every = 100", "checkpoint_every = 20")
-            .replace("checkpoint_keep = 3", "checkpoint_keep = 10")
+            .replace("checkpoint_keep = 5", "checkpoint_keep = 10")
             .replace("val_ratio = 0.0", "val_ratio = 0.5")
     });
     assert!(

@@ -46,6 +46,9 @@ fn cell_text(cell: &Cell, machines: &[String]) -> String {
         cell.episodes,
         cell.protocol
     );
+    if !cell.profile.is_empty() {
+        let _ = write!(s, "<br>{} profile, step {}", cell.profile, cell.last_step);
+    }
     if let Some(p) = &cell.provenance {
         let m = machines
             .iter()
@@ -83,7 +86,8 @@ pub fn markdown(c: &Comparison) -> String {
         "Each cell: the mean success rate over the evaluated checkpoints (the paper's figure), \
          the 95 % Wilson interval of all its rollouts in brackets, successes/rollouts, the \
          protocol (checkpoints × rollouts per checkpoint; the paper's is 5 × 50, fewer is \
-         marked reduced), then the date (UTC), commit and machine of the eval. The \
+         marked reduced), the training profile and the last evaluated checkpoint's step, \
+         then the date (UTC), commit and machine of the eval. The \
          demonstrator row is the scripted demonstrator's success over its collection \
          attempts.\n"
     );

@@ -135,6 +135,7 @@ fn compare_tabulates_hand_made_evals_with_their_wilson_intervals() {
         "{md}"
     );
     assert!(md.contains("(no provenance)"), "{md}");
+    assert!(md.contains("<br>cpu profile, step 500<br>"), "{md}");
     assert!(
         md.contains("66.0 %") && md.contains("FEM-simulator"),
         "the paper's table"
