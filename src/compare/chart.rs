@@ -120,7 +120,7 @@ pub fn success_png(c: &Comparison) -> anyhow::Result<Vec<u8>> {
                     .map_err(draw_err)?;
                 chart
                     .draw_series(std::iter::once(Text::new(
-                        format!("{:.0}%", 100.0 * cell.rate),
+                        format!("{:.1}%", 100.0 * cell.rate),
                         (x0 + width * 0.2, hi + 6.0),
                         ("sans-serif", 12),
                     )))
