@@ -6,7 +6,7 @@
 
 use cgp_env::control::Target;
 use cgp_tasks::rollout::rollout_demo;
-use cgp_tasks::{Status, TaskEnv, TaskEnvOptions, TaskError, episode_seed};
+use cgp_tasks::{Status, TaskEnv, TaskEnvOptions, TaskError, episode_seed, task_names};
 
 /// Replays `targets` (`steps × action_dim`, f32 as stored) from the reset of `seed`.
 fn replay(env: &mut TaskEnv, seed: u64, targets: &[f32]) -> Result<Status, TaskError> {
@@ -25,8 +25,8 @@ fn replay(env: &mut TaskEnv, seed: u64, targets: &[f32]) -> Result<Status, TaskE
 }
 
 #[test]
-fn the_demos_targets_replayed_open_loop_reproduce_the_demos() {
-    for task in ["box-flip", "egg", "dish-wipe", "jar-open", "box-flip-allegro"] {
+fn every_tasks_demo_targets_replayed_open_loop_reproduce_the_demos() {
+    for task in task_names() {
         let mut env = TaskEnv::new(task, &TaskEnvOptions::default()).expect("env");
         let (mut demos, mut same) = (0, 0);
         for i in 0..4 {
@@ -41,7 +41,12 @@ fn the_demos_targets_replayed_open_loop_reproduce_the_demos() {
             demos += usize::from(rec.outcome.success);
             same += usize::from(replayed == rec.outcome.success);
         }
-        eprintln!("{task}: {demos} of 4 demos succeeded; {same} of 4 replays gave the same outcome");
-        assert_eq!(same, 4, "{task}: an open-loop replay of the demo's targets changed its outcome");
+        eprintln!(
+            "{task}: {demos} of 4 demos succeeded; {same} of 4 replays gave the same outcome"
+        );
+        assert_eq!(
+            same, 4,
+            "{task}: an open-loop replay of the demo's targets changed its outcome"
+        );
     }
 }
