@@ -29,6 +29,21 @@ fn draw_err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("plotters: {e}")
 }
 
+/// Draws the chart's series legend, boxed, at `at`.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    at: SeriesLabelPosition,
+) -> anyhow::Result<()> {
+    chart
+        .configure_series_labels()
+        .position(at)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)
+}
+
 fn png(width: u32, height: u32, buf: &[u8]) -> anyhow::Result<Vec<u8>> {
     Ok(encode_png(width, height, buf)?)
 }
@@ -127,14 +142,7 @@ pub fn success_png(c: &Comparison) -> anyhow::Result<Vec<u8>> {
                     .map_err(draw_err)?;
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(draw_err)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         root.present().map_err(draw_err)?;
     }
     png(w, h, &buf)
@@ -228,14 +236,7 @@ pub fn inference_png(rows: &[InferenceRow]) -> anyhow::Result<Vec<u8>> {
                 )
             }))
             .map_err(draw_err)?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(draw_err)?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         root.present().map_err(draw_err)?;
     }
     png(w, h, &buf)
