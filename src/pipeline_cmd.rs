@@ -128,15 +128,9 @@ fn open(out: &Path, spec: &PipelineSpec, resume: bool) -> anyhow::Result<()> {
             );
         }
         let found: PipelineSpec = read_json(&path)?;
-        if &found != spec {
-            let (a, b) = (serde_json::to_value(&found)?, serde_json::to_value(spec)?);
-            bail!(
-                "--resume: {} holds another pipeline ({})",
-                out.display(),
-                crate::eval::first_difference(&a, &b, "")
-            );
-        }
-        return Ok(());
+        return crate::eval::ensure_same(&found, spec, || {
+            format!("--resume: {} holds another pipeline", out.display())
+        });
     }
     if out.exists() && std::fs::read_dir(out)?.next().is_some() {
         bail!(

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
-use super::first_difference;
+use super::ensure_same;
 use super::record::{
     self, EPISODES_JSONL, EVAL_JSON, EvalFile, EvalRecord, JsonLines, SUMMARY_JSON, Shard, Summary,
     read_json, summarize, write_json_atomic,
@@ -31,18 +31,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<Summary> {
     let count = first.shard.count;
     let mut seen = vec![None; count];
     for (file, _, dir) in &files {
-        if file.identity != identity {
-            let (a, b) = (
-                serde_json::to_value(&identity)?,
-                serde_json::to_value(&file.identity)?,
-            );
-            bail!(
-                "{} and {} are different evals ({})",
+        ensure_same(&identity, &file.identity, || {
+            format!(
+                "{} and {} are different evals",
                 first_dir.display(),
-                dir.display(),
-                first_difference(&a, &b, "")
-            );
-        }
+                dir.display()
+            )
+        })?;
         if file.shard.count != count {
             bail!(
                 "{}: shard {}/{}, but {} is one of {count}",

@@ -432,6 +432,23 @@ pub struct Finished {
     pub throughput: Throughput,
 }
 
+/// `Ok` when `found` equals `want`; else the error `{what} ({first differing field})`,
+/// e.g. `--resume: OUT holds another eval (episodes: 4 vs 8)`.
+///
+/// # Errors
+/// The two differ (or do not serialise).
+pub fn ensure_same<T: Serialize + PartialEq>(
+    found: &T,
+    want: &T,
+    what: impl FnOnce() -> String,
+) -> anyhow::Result<()> {
+    if found == want {
+        return Ok(());
+    }
+    let (a, b) = (serde_json::to_value(found)?, serde_json::to_value(want)?);
+    bail!("{} ({})", what(), first_difference(&a, &b, ""))
+}
+
 /// The path and values of the first field where two JSON values differ.
 pub fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> String {
     match (a, b) {

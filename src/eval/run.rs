@@ -16,7 +16,7 @@ use super::record::{
 use super::rollout::{self, ReplyRow, Request};
 use super::{
     EpisodeOutcome, Finished, LoadPlanner, Observer, Planner, Prepared, Setup, Throughput,
-    first_difference,
+    ensure_same,
 };
 use crate::pool::{self, Flow};
 
@@ -37,14 +37,9 @@ fn open_out(out: &Path, file: &EvalFile, resume: bool, jobs: &[u64]) -> anyhow::
             );
         }
         let found: EvalFile = read_json(&eval_json)?;
-        if &found != file {
-            let (a, b) = (serde_json::to_value(&found)?, serde_json::to_value(file)?);
-            bail!(
-                "--resume: {} holds another eval ({})",
-                out.display(),
-                first_difference(&a, &b, "")
-            );
-        }
+        ensure_same(&found, file, || {
+            format!("--resume: {} holds another eval", out.display())
+        })?;
     } else if out.join(EPISODES_JSONL).exists() {
         bail!(
             "--out {}: episodes.jsonl without eval.json; refusing to guess what it holds",
