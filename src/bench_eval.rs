@@ -62,6 +62,7 @@ pub fn run(args: &EvalBenchArgs) -> anyhow::Result<ExitCode> {
         for &workers in &args.workers {
             let config = EvalConfig {
                 run_dir: run.clone(),
+                starts: crate::eval::Starts::HeldOut,
                 checkpoints: CheckpointChoice::Latest,
                 task: args.task.clone(),
                 episodes: args.episodes,

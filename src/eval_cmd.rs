@@ -10,7 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::eval::record::{EvalRecord, Shard, Summary};
 use crate::eval::trace::EpisodeTrace;
-use crate::eval::{self, CheckpointChoice, EvalConfig, Faults, Observer};
+use crate::eval::{self, CheckpointChoice, EvalConfig, Faults, Observer, Starts};
 use crate::viz_eval::EvalRecorder;
 
 /// Arguments of `cgp eval`.
@@ -31,6 +31,13 @@ pub struct EvalArgs {
     /// Episodes per checkpoint.
     #[arg(long, default_value_t = 50)]
     pub episodes: usize,
+    /// Roll out from the run's training demos instead of held-out seeds: episode i starts
+    /// from the seed of the dataset's i-th training episode (validation episodes left out),
+    /// the first N of them (default: all). Reported apart from held-out rates; never a
+    /// measure of generalisation.
+    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "all",
+          conflicts_with = "episodes", value_parser = parse_demo_count)]
+    pub from_demos: Option<DemoCount>,
     /// Worker threads stepping the environments (default: the number of cores).
     #[arg(long)]
     pub workers: Option<usize>,
@@ -97,6 +104,22 @@ pub struct MergeArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `--from-demos`'s value: a count, or every training episode (`None`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DemoCount(pub Option<usize>);
+
+fn parse_demo_count(text: &str) -> Result<DemoCount, String> {
+    if text == "all" {
+        return Ok(DemoCount(None));
+    }
+    match text.parse::<usize>() {
+        Ok(0) | Err(_) => Err(format!(
+            "{text:?} is not a count of at least 1 (or \"all\")"
+        )),
+        Ok(n) => Ok(DemoCount(Some(n))),
+    }
 }
 
 fn job_step(flag: &str, value: Option<&String>) -> anyhow::Result<Option<(u64, usize)>> {
@@ -272,6 +295,10 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         checkpoints: checkpoints.clone(),
         task: args.task.clone(),
         episodes: args.episodes,
+        starts: match args.from_demos {
+            None => Starts::HeldOut,
+            Some(DemoCount(count)) => Starts::TrainingDemos { count },
+        },
         seed: args.seed,
         shard,
         workers,

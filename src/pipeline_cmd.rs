@@ -231,6 +231,7 @@ pub fn run(args: &PipelineArgs) -> anyhow::Result<ExitCode> {
         last,
         task: spec.task.clone(),
         episodes,
+        from_demos: None,
         workers: args.threads,
         envs_per_worker: 2,
         threads: args.threads,

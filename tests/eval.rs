@@ -580,6 +580,7 @@ fn predictions_are_paired_with_the_observation_after_k_targets() {
     let dir = common::scratch("eval", "pairing");
     let config = EvalConfig {
         run_dir: r.cgp.clone(),
+        starts: cgp::eval::Starts::HeldOut,
         checkpoints: CheckpointChoice::Latest,
         task: "box-flip".into(),
         episodes: 2,
@@ -700,4 +701,91 @@ fn a_digit360_cgp_run_trains_and_evaluates() {
     }
     assert!(g["tactile_mae_n"].is_null(), "no taxels on the Allegro");
     assert!(std::fs::metadata(&rrd).expect("rrd").len() > 10_000);
+}
+
+#[test]
+fn from_demos_starts_from_the_training_episodes_and_is_reported_apart() {
+    let r = runs();
+    let dir = common::scratch("eval", "from-demos");
+    let origin: serde_json::Value =
+        serde_json::from_slice(&read(&r.dp_vt.join("dataset.json"))).expect("json");
+    let demos: Vec<u64> = origin["episode_seeds"]
+        .as_array()
+        .expect("seeds")
+        .iter()
+        .map(|v| v.as_u64().expect("u64"))
+        .collect();
+    let config: serde_json::Value =
+        serde_json::from_slice(&read(&r.dp_vt.join("config.json"))).expect("json");
+    let train = &config["profile"]["train"];
+    let val = cgp_policy::train::val_mask(
+        demos.len(),
+        train["val_ratio"].as_f64().expect("val_ratio"),
+        train["seed"].as_u64().expect("seed"),
+    );
+    let training: Vec<u64> = demos
+        .iter()
+        .zip(&val)
+        .filter(|(_, v)| !**v)
+        .map(|(s, _)| *s)
+        .collect();
+    assert_eq!(training.len(), 1, "two demos: one trains, one validates");
+    // every training demo, on each of two checkpoints, from the demo's own seed
+    let starts = dir.join("train-starts");
+    let (ok, text) = eval(&r.dp_vt, &starts, &["--from-demos", "--last", "2"]);
+    assert!(ok, "{text}");
+    let recs = records(&starts);
+    assert_eq!(
+        recs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+        [training[0], training[0]]
+    );
+    // the same with an explicit count
+    let one = dir.join("one");
+    let (ok, text) = eval(&r.dp_vt, &one, &["--from-demos", "1", "--last", "2"]);
+    assert!(ok, "{text}");
+    assert_eq!(
+        read(&one.join("episodes.jsonl")),
+        read(&starts.join("episodes.jsonl"))
+    );
+    // more than the run trained on, zero, and --episodes beside it are refused by name
+    for (extra, needle) in [
+        (&["--from-demos", "2"][..], "--from-demos 2"),
+        (&["--from-demos", "0"][..], "--from-demos"),
+        (&["--from-demos", "--episodes", "3"][..], "--episodes"),
+    ] {
+        let (ok, text) = eval(&r.dp_vt, &dir.join("refused"), extra);
+        assert!(!ok && text.contains(needle), "{extra:?}: {text}");
+        assert!(!text.contains("panicked"), "{text}");
+    }
+    // a held-out eval does not resume into it
+    let (ok, text) = eval(
+        &r.dp_vt,
+        &starts,
+        &["--last", "2", "--episodes", "1", "--resume"],
+    );
+    assert!(!ok && text.contains("demo_seeds"), "{text}");
+    // compare gives it a row of its own beside the held-out one
+    let held = dir.join("held-out");
+    let (ok, text) = eval(&r.dp_vt, &held, &["--last", "2", "--episodes", "1"]);
+    assert!(ok, "{text}");
+    let table = dir.join("compare");
+    let (ok, text) = cgp(&[
+        "compare",
+        "--evals",
+        arg(&held),
+        arg(&starts),
+        "--out",
+        arg(&table),
+        "--inference-repeats",
+        "0",
+    ]);
+    assert!(ok, "{text}");
+    let c: serde_json::Value =
+        serde_json::from_slice(&read(&table.join("comparison.json"))).expect("json");
+    assert_eq!(
+        c["rows"],
+        serde_json::json!(["dp-vt", "dp-vt (training starts)"])
+    );
+    let md = String::from_utf8(read(&table.join("comparison.md"))).expect("utf-8");
+    assert!(md.contains("from its training demos"), "{md}");
 }

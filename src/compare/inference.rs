@@ -98,6 +98,9 @@ pub fn measure(evals: &[PathBuf], config: &InferenceConfig) -> anyhow::Result<Ve
     for eval_dir in evals {
         let (summary, run_dir, ckpt) = last_checkpoint(eval_dir)?;
         let id = &summary.eval;
+        if id.from_training_demos() {
+            continue; // the same policy as its held-out eval's: timed once
+        }
         let method = Method::from_name(&id.method)?;
         let mut policy = TrainedPolicy::load_checkpoint(
             &run_dir,

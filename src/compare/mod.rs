@@ -19,6 +19,10 @@
 //! collection's success over attempts (`cgp collect`'s report in the dataset), which ran on
 //! the collection seeds, not the evaluation's.
 //!
+//! **Training starts.** An eval rolled out from the run's own training demos (`cgp eval
+//! --from-demos`) gets a row of its own, `METHOD (training starts)`, under the method's
+//! held-out row: it measures fitting, never generalisation, and is never pooled with it.
+//!
 //! Everything but the inference figure is a pure function of the eval folders: the same
 //! folders give the same bytes.
 
@@ -63,12 +67,25 @@ pub const INFERENCE_PNG: &str = "inference.png";
 /// The row label of the scripted demonstrator.
 pub const DEMONSTRATOR: &str = "demonstrator";
 
+/// The suffix of a method's row of rollouts from its training demos.
+pub const TRAINING_STARTS: &str = " (training starts)";
+
+/// The row of `method`'s eval, held out or from its training demos.
+pub fn row_key(method: &str, from_training_demos: bool) -> String {
+    if from_training_demos {
+        format!("{method}{TRAINING_STARTS}")
+    } else {
+        method.to_owned()
+    }
+}
+
 /// One method's result on one task.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Cell {
     /// The task.
     pub task: String,
-    /// The method's name, or [`DEMONSTRATOR`].
+    /// The row: the method's name ([`row_key`]: with [`TRAINING_STARTS`] for rollouts
+    /// from its training demos), or [`DEMONSTRATOR`].
     pub method: String,
     /// The paper's figure: the mean of the per-checkpoint success rates.
     pub rate: f64,
@@ -177,9 +194,10 @@ pub fn eval_cell(dir: &Path) -> anyhow::Result<(Cell, GroundingRow)> {
         None
     };
     let (text, reduced) = protocol(id.checkpoints.len(), id.episodes);
+    let row = row_key(&id.method, id.from_training_demos());
     let cell = Cell {
         task: id.task.clone(),
-        method: id.method.clone(),
+        method: row.clone(),
         rate: summary.mean_over_checkpoints,
         ci95: summary.success.ci95,
         successes: summary.success.successes,
@@ -196,7 +214,7 @@ pub fn eval_cell(dir: &Path) -> anyhow::Result<(Cell, GroundingRow)> {
     };
     let row = GroundingRow {
         task: id.task.clone(),
-        method: id.method.clone(),
+        method: row,
         grounding: summary.grounding.clone(),
     };
     Ok((cell, row))
@@ -289,7 +307,7 @@ pub fn compare(evals: &[PathBuf], demos: &[PathBuf]) -> anyhow::Result<Compariso
         .collect();
     let mut rows: Vec<String> = METHODS
         .iter()
-        .map(|m| m.name().to_owned())
+        .flat_map(|m| [row_key(m.name(), false), row_key(m.name(), true)])
         .filter(|m| cells.iter().any(|c| &c.method == m))
         .collect();
     if cells.iter().any(|c| c.method == DEMONSTRATOR) {

@@ -9,6 +9,9 @@ use crate::eval::metrics::{InOut, Mean};
 
 /// The row heading of a method (or the demonstrator), as the paper names it.
 pub fn row_label(row: &str) -> String {
+    if let Some(method) = row.strip_suffix(super::TRAINING_STARTS) {
+        return format!("{}, from its training demos", row_label(method));
+    }
     match row {
         "cgp" => "Contact-Grounded Policy (cgp)".to_owned(),
         "dp-vt" => "Visuotactile DP (dp-vt)".to_owned(),

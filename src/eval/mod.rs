@@ -6,6 +6,13 @@
 //! checkpoint c, run from `eval_episode_seed(seed, i)` (the same N initial states for every
 //! checkpoint; never a collection seed). `--shard i/n` keeps the jobs with g mod n = i.
 //!
+//! **Starts.** Those are held-out starts, the measure of a policy. [`Starts::TrainingDemos`]
+//! instead runs episode i from the seed of the dataset's i-th *training* episode (the
+//! validation episodes left out), like diffusion_policy's `n_train` rollouts: it tells
+//! fitting from generalisation. Such an eval names its seeds in its identity
+//! ([`record::EvalIdentity::demo_seeds`]), so it is never resumed, merged or compared as a
+//! held-out one.
+//!
 //! **Threads.** W workers each own `envs_per_worker` environments ([`rollout`]); the
 //! calling thread holds the policies (one per checkpoint, loaded when first needed) and
 //! answers every waiting plan request with one `act_batch` call per checkpoint. A plan row
@@ -66,6 +73,19 @@ pub struct Faults {
     pub nan_observation: Option<(u64, usize)>,
 }
 
+/// Where the episodes start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Starts {
+    /// Held-out seeds, never a collection seed (the measure of a policy).
+    #[default]
+    HeldOut,
+    /// The seeds of the run's training episodes, the first `count` of them (`None`: all).
+    TrainingDemos {
+        /// How many (`None`: every training episode).
+        count: Option<usize>,
+    },
+}
+
 /// What to evaluate and how.
 #[derive(Debug, Clone)]
 pub struct EvalConfig {
@@ -75,8 +95,10 @@ pub struct EvalConfig {
     pub checkpoints: CheckpointChoice,
     /// The task.
     pub task: String,
-    /// Episodes per checkpoint.
+    /// Episodes per checkpoint (with [`Starts::TrainingDemos`], their count decides).
     pub episodes: usize,
+    /// Where the episodes start.
+    pub starts: Starts,
     /// Base seed (default: the run's collection seed, else 0).
     pub seed: Option<u64>,
     /// This process's part.
@@ -105,6 +127,8 @@ pub(crate) struct Setup {
     envs_per_worker: usize,
     episodes: usize,
     seed: u64,
+    /// Episode i's seed when the starts are training demos (empty: held out).
+    demo_seeds: Vec<u64>,
     n_obs_steps: usize,
     n_hand: usize,
     record: usize,
@@ -318,7 +342,7 @@ fn check_task(task: &str, run: &RunConfig, origin: Option<&DatasetOrigin>) -> an
 /// A one-line error naming the bad value: a run folder without a checkpoint, a task whose
 /// robot or tactile modality does not fit the run, a checkpoint of another method, zero
 /// episodes or workers, or evaluation seeds that would replay a training demo.
-pub fn prepare(config: EvalConfig) -> anyhow::Result<Prepared> {
+pub fn prepare(mut config: EvalConfig) -> anyhow::Result<Prepared> {
     if config.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
@@ -333,7 +357,23 @@ pub fn prepare(config: EvalConfig) -> anyhow::Result<Prepared> {
         .seed
         .or_else(|| origin.as_ref().and_then(|o| o.seed))
         .unwrap_or(0);
-    if let Some(o) = &origin {
+    let demo_seeds = match config.starts {
+        Starts::HeldOut => Vec::new(),
+        Starts::TrainingDemos { count } => {
+            let seeds = training_seeds(&run, origin.as_ref(), &config.run_dir)?;
+            let n = count.unwrap_or(seeds.len());
+            if n == 0 || n > seeds.len() {
+                bail!(
+                    "--from-demos {n}: the run trained on {} episode(s) (1..={} can be rolled out)",
+                    seeds.len(),
+                    seeds.len()
+                );
+            }
+            config.episodes = n;
+            seeds[..n].to_vec()
+        }
+    };
+    if let Some(o) = origin.as_ref().filter(|_| demo_seeds.is_empty()) {
         let trained: std::collections::HashSet<u64> = o.episode_seeds.iter().copied().collect();
         if let Some(i) =
             (0..config.episodes as u64).find(|&i| trained.contains(&eval_episode_seed(seed, i)))
@@ -363,6 +403,7 @@ pub fn prepare(config: EvalConfig) -> anyhow::Result<Prepared> {
             .collect(),
         episodes: config.episodes,
         seed,
+        demo_seeds,
         protocol: Protocol {
             policy_hz: (robot_spec(spec.robot)?.default_control)().policy_hz,
             horizon: h.horizon,
@@ -386,6 +427,39 @@ pub fn prepare(config: EvalConfig) -> anyhow::Result<Prepared> {
         checkpoint_dirs,
         jobs,
     })
+}
+
+/// Episode `i`'s seed: the i-th training demo's when `demo_seeds` is given, else the
+/// held-out `eval_episode_seed(seed, i)`.
+pub(crate) fn start_seed(seed: u64, demo_seeds: &[u64], i: u64) -> u64 {
+    usize::try_from(i)
+        .ok()
+        .and_then(|i| demo_seeds.get(i))
+        .copied()
+        .unwrap_or_else(|| eval_episode_seed(seed, i))
+}
+
+/// The seeds of the run's training episodes in dataset order: the dataset's episode seeds
+/// less the validation episodes of the run's seeded split.
+fn training_seeds(
+    run: &RunConfig,
+    origin: Option<&DatasetOrigin>,
+    run_dir: &Path,
+) -> anyhow::Result<Vec<u64>> {
+    let o = origin.with_context(|| {
+        format!(
+            "--from-demos: {} has no dataset.json, so its training episodes' seeds are unknown",
+            run_dir.display()
+        )
+    })?;
+    let t = &run.profile.train;
+    let val = cgp_policy::train::val_mask(o.episode_seeds.len(), t.val_ratio, t.seed);
+    Ok(o.episode_seeds
+        .iter()
+        .zip(val)
+        .filter(|(_, v)| !v)
+        .map(|(s, _)| *s)
+        .collect())
 }
 
 /// Wall-clock figures of one process's part of an eval (`timing.json`).

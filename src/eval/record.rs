@@ -123,8 +123,24 @@ pub struct EvalIdentity {
     pub episodes: usize,
     /// The base seed (episode i runs from `eval_episode_seed(seed, i)`).
     pub seed: u64,
+    /// For an eval from training starts (`--from-demos`), episode i's seed: the run's i-th
+    /// training episode's. Empty (and absent from the file) for held-out starts.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub demo_seeds: Vec<u64>,
     /// The closed-loop protocol.
     pub protocol: Protocol,
+}
+
+impl EvalIdentity {
+    /// Whether the episodes start from the run's training demos, not held-out seeds.
+    pub fn from_training_demos(&self) -> bool {
+        !self.demo_seeds.is_empty()
+    }
+
+    /// Episode `i`'s seed (the same for every checkpoint).
+    pub fn episode_seed(&self, i: u64) -> u64 {
+        super::start_seed(self.seed, &self.demo_seeds, i)
+    }
 }
 
 /// `eval.json`: the identity and the shard.

@@ -18,7 +18,7 @@ use cgp_env::observation::{Observation, ObservationHistory, Tactile, TactileSens
 use cgp_env::skeleton::HandSkeleton;
 use cgp_env::spaces::Layout;
 use cgp_policy::policy::{Decode, Plan, PlanSeed, PolicyError};
-use cgp_tasks::{Status, TaskEnv, TaskEnvOptions, TaskError, eval_episode_seed};
+use cgp_tasks::{Status, TaskEnv, TaskEnvOptions, TaskError};
 
 use super::metrics::{EpisodeAcc, Observed, array_contact, digit_contact};
 use super::record::{EpisodeTiming, EvalRecord, FailureRecord};
@@ -206,7 +206,7 @@ fn start(
 ) -> anyhow::Result<Episode> {
     let n = setup.episodes as u64;
     let (checkpoint, episode) = ((job.index / n) as usize, job.index % n);
-    let seed = eval_episode_seed(setup.seed, episode);
+    let seed = super::start_seed(setup.seed, &setup.demo_seeds, episode);
     env.reset(seed)?;
     let recording = job.index < setup.record as u64;
     if recording && skeleton.is_none() {

@@ -225,6 +225,7 @@ pub fn run_with(
         envs_per_worker: prepared.config.envs_per_worker,
         episodes: prepared.config.episodes,
         seed: prepared.file.identity.seed,
+        demo_seeds: prepared.file.identity.demo_seeds.clone(),
         n_obs_steps: prepared.run.profile.horizon.n_obs_steps,
         n_hand: prepared.run.data.n_hand,
         record: prepared.config.record,

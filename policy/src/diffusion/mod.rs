@@ -3,4 +3,4 @@
 
 pub mod scheduler;
 
-pub use scheduler::{NoiseScheduler, NoiseSchedulerConfig, SchedulerError};
+pub use scheduler::{NoiseScheduler, NoiseSchedulerConfig, Prediction, SchedulerError};

@@ -1,19 +1,49 @@
 //! The DDPM noise schedule and the DDIM sampler, at diffusion_policy's settings:
-//! 100 training steps, the `squaredcos_cap_v2` schedule, epsilon prediction, the
-//! predicted clean sample clipped to [−1, 1], and 8 deterministic DDIM steps (η = 0)
-//! with "leading" timestep spacing and `ᾱ_prev = 1` after the last step (diffusers'
-//! `set_alpha_to_one`).
+//! 100 training steps, the `squaredcos_cap_v2` schedule, the predicted clean sample
+//! clipped to [−1, 1], and 8 deterministic DDIM steps (η = 0) with "leading" timestep
+//! spacing and `ᾱ_prev = 1` after the last step (diffusers' `set_alpha_to_one`).
+//!
+//! What the network predicts is [`Prediction`], diffusion_policy's `prediction_type`:
+//! the noise ε (the paper's and diffusion_policy's default) or the clean sample x_0
+//! (`sample`). Both train on the same x_t and sample with the same DDIM update; only the
+//! regression target and the conversion of the output into (x̂_0, ε̂) differ, as in
+//! diffusers' `DDIMScheduler.step`:
 //!
 //! ```text
 //! ᾱ(t)   = cos²(((t/T) + s)/(1 + s) · π/2),  s = 0.008
 //! β_t    = min(1 − ᾱ(t+1)/ᾱ(t), 0.999),      ᾱ_t = Π_{i≤t} (1 − β_i)
-//! x_t    = √ᾱ_t x_0 + √(1 − ᾱ_t) ε                     (training target: ε)
-//! x̂_0    = clip((x_t − √(1 − ᾱ_t) ε̂) / √ᾱ_t, −1, 1)
+//! x_t    = √ᾱ_t x_0 + √(1 − ᾱ_t) ε                     (training target: ε, or x_0)
+//! ε-prediction, output ε̂:   x̂_0 = (x_t − √(1 − ᾱ_t) ε̂) / √ᾱ_t
+//! x_0-prediction, output x̂_0: ε̂ = (x_t − √ᾱ_t x̂_0) / √(1 − ᾱ_t)
+//! x̂_0    ← clip(x̂_0, −1, 1)                             (after ε̂ is derived)
 //! x_prev = √ᾱ_prev x̂_0 + √(1 − ᾱ_prev) ε̂             (DDIM, η = 0)
 //! ```
 
 use burn::config::Config;
 use burn::tensor::Tensor;
+use serde::{Deserialize, Serialize};
+
+/// What the denoiser regresses (diffusion_policy's `prediction_type`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Prediction {
+    /// The noise ε that made x_t (DDPM's, the paper's and diffusion_policy's default).
+    #[default]
+    Epsilon,
+    /// The clean sample x_0 (diffusion_policy's `sample`): fits small datasets in far
+    /// fewer steps than ε.
+    Sample,
+}
+
+impl Prediction {
+    /// The name as profiles and reports spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Epsilon => "epsilon",
+            Self::Sample => "sample",
+        }
+    }
+}
 
 /// Settings of the noise schedule and the sampler.
 #[derive(Config, Debug)]
@@ -30,6 +60,9 @@ pub struct NoiseSchedulerConfig {
     /// The clipping range (the normaliser maps data to [−1, 1]).
     #[config(default = 1.0)]
     pub clip_range: f64,
+    /// What the denoiser predicts.
+    #[config(default = "Prediction::Epsilon")]
+    pub prediction: Prediction,
 }
 
 /// An invalid schedule setting or timestep, named.
@@ -165,27 +198,82 @@ impl NoiseScheduler {
         Ok(x0 * a + noise * s)
     }
 
-    /// One DDIM step (η = 0) from timestep `t` (one of [`Self::timesteps`]) given the
-    /// predicted noise; returns x at the next timestep (x_0 after `t = 0`).
+    /// What the denoiser predicts.
+    pub fn prediction(&self) -> Prediction {
+        self.config.prediction
+    }
+
+    /// The regression target of a training sample noised with `noise`: ε itself, or the
+    /// clean `x0`.
     ///
     /// # Shapes
-    /// - `sample`, `eps`: `[batch, horizon, dim]`.
+    /// - `x0`, `noise`: `[batch, horizon, dim]` → the same.
+    pub fn target(&self, x0: Tensor<3>, noise: Tensor<3>) -> Tensor<3> {
+        match self.config.prediction {
+            Prediction::Epsilon => noise,
+            Prediction::Sample => x0,
+        }
+    }
+
+    /// The clean sample x̂_0 that the network's output `output` at timestep `t` implies
+    /// for the noisy `sample` (unclipped).
+    ///
+    /// # Shapes
+    /// - `output`, `sample`: `[batch, horizon, dim]` → the same.
+    ///
+    /// # Errors
+    /// [`SchedulerError::BadTimestep`] for a timestep outside `0..J`.
+    pub fn predicted_x0(
+        &self,
+        output: Tensor<3>,
+        t: usize,
+        sample: Tensor<3>,
+    ) -> Result<Tensor<3>, SchedulerError> {
+        Ok(self.x0_and_eps(output, t, sample)?.0)
+    }
+
+    /// (x̂_0, ε̂) from the network's output at timestep `t` (see the module doc).
+    fn x0_and_eps(
+        &self,
+        output: Tensor<3>,
+        t: usize,
+        sample: Tensor<3>,
+    ) -> Result<(Tensor<3>, Tensor<3>), SchedulerError> {
+        let ab_t = self.alpha_cumprod(t)?;
+        Ok(match self.config.prediction {
+            Prediction::Epsilon => {
+                let x0 = (sample - output.clone().mul_scalar((1.0 - ab_t).sqrt()))
+                    .mul_scalar(1.0 / ab_t.sqrt());
+                (x0, output)
+            }
+            Prediction::Sample => {
+                let eps = (sample - output.clone().mul_scalar(ab_t.sqrt()))
+                    .mul_scalar(1.0 / (1.0 - ab_t).sqrt());
+                (output, eps)
+            }
+        })
+    }
+
+    /// One DDIM step (η = 0) from timestep `t` (one of [`Self::timesteps`]) given the
+    /// network's output (ε̂ or x̂_0, by [`Self::prediction`]); returns x at the next
+    /// timestep (x_0 after `t = 0`).
+    ///
+    /// # Shapes
+    /// - `sample`, `output`: `[batch, horizon, dim]`.
     ///
     /// # Errors
     /// [`SchedulerError::BadTimestep`] for a timestep outside `0..J`.
     pub fn ddim_step(
         &self,
-        eps: Tensor<3>,
+        output: Tensor<3>,
         t: usize,
         sample: Tensor<3>,
     ) -> Result<Tensor<3>, SchedulerError> {
-        let ab_t = self.alpha_cumprod(t)?;
         let ratio = self.config.train_steps / self.config.inference_steps;
         let ab_prev = t
             .checked_sub(ratio)
             .map_or(Ok(1.0), |p| self.alpha_cumprod(p))?;
-        let mut x0 =
-            (sample - eps.clone().mul_scalar((1.0 - ab_t).sqrt())).mul_scalar(1.0 / ab_t.sqrt());
+        let (mut x0, eps) = self.x0_and_eps(output, t, sample)?;
         if self.config.clip_sample {
             x0 = x0.clamp(-self.config.clip_range, self.config.clip_range);
         }
@@ -270,6 +358,65 @@ mod tests {
         }
         let err = to_vec(x - x0).into_iter().map(f32::abs).fold(0.0, f32::max);
         assert!(err < 1e-4, "worst error {err}");
+    }
+
+    #[test]
+    fn ddim_with_the_true_clean_sample_recovers_it_under_sample_prediction() {
+        let s =
+            NoiseScheduler::new(NoiseSchedulerConfig::new().with_prediction(Prediction::Sample))
+                .expect("valid");
+        let device = default_device();
+        let x0 = Tensor::<3>::random([2, 16, 5], Distribution::Uniform(-0.9, 0.9), &device);
+        let eps = Tensor::<3>::random([2, 16, 5], Distribution::Normal(0.0, 1.0), &device);
+        let t0 = s.timesteps()[0];
+        let mut x = s
+            .add_noise(x0.clone(), eps.clone(), &[t0, t0])
+            .expect("in range");
+        // The oracle x_0-predictor; its implied ε̂ is then the true ε at every step.
+        for &t in s.timesteps() {
+            let implied = s.x0_and_eps(x0.clone(), t, x.clone()).expect("in range").1;
+            let eps_err = to_vec(implied - eps.clone())
+                .into_iter()
+                .map(f32::abs)
+                .fold(0.0, f32::max);
+            assert!(eps_err < 1e-3, "t = {t}: implied noise off by {eps_err}");
+            x = s.ddim_step(x0.clone(), t, x).expect("in range");
+        }
+        let err = to_vec(x - x0.clone())
+            .into_iter()
+            .map(f32::abs)
+            .fold(0.0, f32::max);
+        assert!(err < 1e-5, "worst error {err}");
+        // The target is the clean sample; under ε-prediction it is the noise.
+        assert_eq!(
+            to_vec(s.target(x0.clone(), eps.clone())),
+            to_vec(x0.clone())
+        );
+        assert_eq!(to_vec(scheduler().target(x0, eps.clone())), to_vec(eps));
+    }
+
+    #[test]
+    fn both_predictions_agree_on_the_same_clean_sample_estimate() {
+        // An ε̂ and the x̂_0 it implies take DDIM to the same next sample.
+        let eps_s = scheduler();
+        let x0_s =
+            NoiseScheduler::new(NoiseSchedulerConfig::new().with_prediction(Prediction::Sample))
+                .expect("valid");
+        let device = default_device();
+        let x = Tensor::<3>::random([1, 8, 3], Distribution::Normal(0.0, 1.0), &device);
+        let eps_hat = Tensor::<3>::random([1, 8, 3], Distribution::Normal(0.0, 1.0), &device);
+        let t = 48;
+        let x0_hat = eps_s
+            .predicted_x0(eps_hat.clone(), t, x.clone())
+            .expect("in range");
+        let a = to_vec(eps_s.ddim_step(eps_hat, t, x.clone()).expect("in range"));
+        let b = to_vec(x0_s.ddim_step(x0_hat, t, x).expect("in range"));
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-4, "{worst}");
     }
 
     #[test]

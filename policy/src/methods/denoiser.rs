@@ -204,8 +204,9 @@ impl Denoiser {
         })?)
     }
 
-    /// The DDPM ε-prediction loss on clean trajectories `y0` at diffusion steps `t`, with
-    /// ε drawn from the host generator `noise`.
+    /// The DDPM loss on clean trajectories `y0` at diffusion steps `t`, with ε drawn from
+    /// the host generator `noise`: the MSE of the U-Net's output against the scheduler's
+    /// target (ε, or `y0` under [`crate::diffusion::Prediction::Sample`]).
     ///
     /// # Shapes
     /// - `y0`: `[batch, T, width]`, `t`: `batch` steps → scalar loss `[1]`.
@@ -231,14 +232,15 @@ impl Denoiser {
         let device = y0.device();
         let cond = self.condition(obs)?;
         let eps = noise.normal_tensor(dims, &device);
-        let noisy = scheduler.add_noise(y0, eps.clone(), t)?;
+        let noisy = scheduler.add_noise(y0.clone(), eps.clone(), t)?;
+        let target = scheduler.target(y0, eps);
         let steps: Vec<f32> = t.iter().map(|&v| v as f32).collect();
         let pred = self.unet.forward(
             noisy,
             Tensor::<1>::from_floats(steps.as_slice(), &device),
             cond,
         );
-        Ok((pred - eps).powf_scalar(2.0).mean())
+        Ok((pred - target).powf_scalar(2.0).mean())
     }
 
     /// Samples trajectories with the scheduler's DDIM steps from the device's seeded noise.
@@ -306,8 +308,8 @@ impl Denoiser {
         let mut y = noise;
         for &t in scheduler.timesteps() {
             let steps = Tensor::<1>::from_floats(vec![t as f32; batch].as_slice(), &device);
-            let eps = self.unet.forward(y.clone(), steps, cond.clone());
-            y = scheduler.ddim_step(eps, t, y)?;
+            let output = self.unet.forward(y.clone(), steps, cond.clone());
+            y = scheduler.ddim_step(output, t, y)?;
         }
         Ok(y)
     }

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::diffusion::{NoiseScheduler, NoiseSchedulerConfig, SchedulerError};
+use crate::diffusion::{NoiseScheduler, NoiseSchedulerConfig, Prediction, SchedulerError};
 use crate::train::{EmaConfig, LrDecay, OptimizerSettings};
 
 mod validate;
@@ -86,6 +86,10 @@ pub struct DiffusionProfile {
     pub train_timesteps: usize,
     /// DDIM inference steps (paper: 8).
     pub inference_steps: usize,
+    /// What the denoiser predicts: `"epsilon"` (the paper's) or `"sample"` (x_0). A
+    /// profile written before the setting existed predicted ε, and reads so.
+    #[serde(default)]
+    pub prediction: Prediction,
 }
 
 /// ConditionalUnet1D sizes.
@@ -316,7 +320,8 @@ impl Profile {
         NoiseScheduler::new(
             NoiseSchedulerConfig::new()
                 .with_train_steps(self.diffusion.train_timesteps)
-                .with_inference_steps(self.diffusion.inference_steps),
+                .with_inference_steps(self.diffusion.inference_steps)
+                .with_prediction(self.diffusion.prediction),
         )
     }
 }

@@ -348,6 +348,18 @@ impl BatchLoader {
             .collect()
     }
 
+    /// One fixed batch of training windows for the fit measure: up to a batch of windows
+    /// spread evenly over the training set, the same every call.
+    ///
+    /// # Errors
+    /// As [`SequenceSampler::batch`].
+    pub fn fit_batch(&self) -> Result<Batch, SamplerError> {
+        let n = self.sampler.len();
+        let stride = (n / self.batch_size).max(1);
+        let windows: Vec<usize> = (0..n).step_by(stride).take(self.batch_size).collect();
+        self.sampler.batch(&self.data, &windows)
+    }
+
     /// The position to save.
     #[must_use]
     pub const fn state(&self) -> LoaderState {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 /// One line of the loss log.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LossRecord {
     /// Optimizer step (1-based: the number of steps done).
     pub step: u64,
@@ -22,6 +22,25 @@ pub struct LossRecord {
     /// The loss on the held-out episodes after this step, where it was measured.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub val_loss: Option<f64>,
+    /// How closely the stage's deployed model fits fixed training windows, on checkpoint
+    /// steps of a stage that measures it (the diffusion stage).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fit: Option<FitRecord>,
+}
+
+/// The fit of a generator to fixed training windows (normalised units): its loss at each
+/// of several diffusion steps, and how far and how smooth its DDIM samples are.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitRecord {
+    /// `[t, loss]` pairs: the training objective at diffusion step t (every window at the
+    /// same t, fixed noise).
+    pub loss_by_t: Vec<(usize, f64)>,
+    /// Mean |sample − data| of one DDIM sample per window from fixed noise.
+    pub sample_error: f64,
+    /// The sample's mean |row r+1 − row r|.
+    pub sample_change: f64,
+    /// The data's mean |row r+1 − row r|.
+    pub data_change: f64,
 }
 
 /// Errors of the loss log and the loss check.
@@ -176,6 +195,7 @@ impl LossLog {
             lr,
             secs,
             val_loss: val_loss.filter(|v| v.is_finite()),
+            fit: None,
         })
     }
 }

@@ -22,6 +22,7 @@ use cgp_data::Dataset;
 
 use super::ema::Ema;
 use super::loader::{Batch, BatchLoader, SamplerConfig, SequenceSampler};
+use super::log::FitRecord;
 use super::prepare::{self, ImagePipeline, Normalizers, RawObs, RawTactile, TACTILE};
 use super::sampler::{Column, ReplayData};
 use super::shard::{Draw, Sharding};
@@ -33,7 +34,7 @@ use crate::methods::Method;
 use crate::methods::build::{DataSpec, MethodModel, RunConfig};
 use crate::methods::denoiser::{Denoiser, DenoiserConfig, ObsBatch};
 use crate::profile::Profile;
-use crate::rng::derive_seed;
+use crate::rng::{SplitMix64, derive_seed};
 use crate::run_info::{CONFIG_JSON, DATASET_JSON, DatasetOrigin, PROFILE_TOML};
 
 /// What to train, from what, into where.
@@ -95,6 +96,8 @@ const INIT_STREAM: u64 = 0x1417_0000_0000_0003;
 const LOADER_STREAM: u64 = 0x10AD_0000_0000_0004;
 /// The stream of the diffusion noise ε and of the VAE's reparameterisation noise.
 pub(crate) const NOISE_STREAM: u64 = 0x4015_0000_0000_0005;
+/// The fit measure's draws ([`DenoiserLoss::fit`]), apart from every training stream.
+const FIT_STREAM: u64 = 0xF17F_0000_0000_0006;
 
 fn io(path: &Path, source: std::io::Error) -> TrainError {
     TrainError::Io {
@@ -646,6 +649,94 @@ impl<'a> DenoiserLoss<'a> {
                 reason: e.to_string(),
             })
     }
+
+    /// The fit of `m` to the fixed training windows `batch` (centre-cropped): the
+    /// objective at each of [`FIT_TIMESTEPS`] (below J) and J − 1, and one DDIM sample per
+    /// window against the data. Draws from its own stream only.
+    ///
+    /// # Errors
+    /// [`TrainError`] naming a missing key or a batch that does not fit the model.
+    pub fn fit(&self, m: &Denoiser, batch: &Batch) -> Result<FitRecord, TrainError> {
+        let model_err = |e: crate::methods::denoiser::DenoiserError| TrainError::Model {
+            stage: "diffusion",
+            reason: e.to_string(),
+        };
+        let raw = raw_obs(batch, self.spec)?;
+        let obs = self
+            .pipeline
+            .obs_batch(&raw, self.spec, None, &self.device)?;
+        let traj = batch.get(self.traj_key)?;
+        let y0: Tensor<3> = traj.to_tensor(&self.device)?;
+        let rows = traj.shape[0];
+        let mut steps: Vec<usize> = FIT_TIMESTEPS
+            .iter()
+            .copied()
+            .filter(|&t| t < self.timesteps)
+            .collect();
+        if steps.last() != Some(&(self.timesteps - 1)) {
+            steps.push(self.timesteps - 1);
+        }
+        let stream = self.seed ^ FIT_STREAM;
+        let mut loss_by_t = Vec::with_capacity(steps.len());
+        for t in steps {
+            let mut noise = SplitMix64::new(derive_seed(stream, t as u64));
+            let loss = m
+                .loss(
+                    obs.clone(),
+                    y0.clone(),
+                    &vec![t; rows],
+                    &self.schedule,
+                    &mut noise,
+                )
+                .map_err(model_err)?;
+            loss_by_t.push((t, super::shard::scalar(&loss, "diffusion")?));
+        }
+        let start =
+            SplitMix64::new(derive_seed(stream, u64::MAX)).normal_tensor(y0.dims(), &self.device);
+        let cond = m.condition(obs).map_err(model_err)?;
+        let sample = m
+            .sample_from_noise(cond, start, &self.schedule)
+            .map_err(model_err)?;
+        let [_, horizon, width] = y0.dims();
+        let values = |t: Tensor<3>| -> Result<Vec<f32>, TrainError> {
+            t.into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| TrainError::Model {
+                    stage: "diffusion",
+                    reason: format!("{e:?}"),
+                })
+        };
+        let (data, sample) = (values(y0)?, values(sample)?);
+        let sample_error = data
+            .iter()
+            .zip(&sample)
+            .map(|(d, s)| f64::from((d - s).abs()))
+            .sum::<f64>()
+            / data.len().max(1) as f64;
+        Ok(FitRecord {
+            loss_by_t,
+            sample_error,
+            sample_change: row_change(&sample, horizon, width),
+            data_change: row_change(&data, horizon, width),
+        })
+    }
+}
+
+/// Diffusion steps at which [`DenoiserLoss::fit`] measures the objective (J − 1 is added).
+pub const FIT_TIMESTEPS: [usize; 4] = [0, 6, 12, 50];
+
+/// Mean |row r+1 − row r| of `[batch, horizon, width]` values.
+fn row_change(v: &[f32], horizon: usize, width: usize) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for window in v.chunks_exact(horizon * width) {
+        for r in 1..horizon {
+            for d in 0..width {
+                sum += f64::from((window[r * width + d] - window[(r - 1) * width + d]).abs());
+                n += 1;
+            }
+        }
+    }
+    sum / n.max(1) as f64
 }
 
 /// The diffusion stage: the denoiser over the trajectory `traj_key` of `data`.
@@ -723,6 +814,7 @@ pub(crate) fn train_denoiser(
         &mut loader,
         &loss_fn,
         &save,
+        Some(&|m: &Denoiser, batch: &Batch| loss.fit(m, batch)),
     )?;
     ema.map(|e| e.model).ok_or(TrainError::Model {
         stage: "diffusion",

@@ -230,6 +230,7 @@ fn train_vae(
         &mut loader,
         &loss_fn,
         &save,
+        None,
     )?;
     Ok(vae)
 }
@@ -295,6 +296,7 @@ fn train_mapping(
         &mut loader,
         &loss_fn,
         &save,
+        None,
     )?;
     Ok(mapping)
 }

@@ -17,6 +17,13 @@
 //! `val_loss`. Its random draws are fixed for the whole run (one [`Draw`] per validation
 //! batch, on steps no training step uses), so the curve moves with the model only; it
 //! draws nothing from the training streams, so training is the same with or without it.
+//!
+//! # Fit
+//! A stage given a [`FitFn`] (the diffusion stage) also measures, on each checkpoint step,
+//! how its deployed model (the EMA where there is one) fits one fixed batch of *training*
+//! windows ([`BatchLoader::fit_batch`]): the objective at several diffusion steps and the
+//! error and smoothness of DDIM samples, as that step's log line's `fit`. Like the
+//! validation loss it draws from no training stream, and a resumed run logs the same.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -27,7 +34,7 @@ use burn::tensor::{Device, Tensor};
 
 use super::ema::Ema;
 use super::loader::{Batch, BatchLoader, LoaderState};
-use super::log::LossLog;
+use super::log::{FitRecord, LossLog, LossRecord};
 use super::schedule::{LrDecay, OptimizerSettings, WarmupSchedule};
 use super::shard::{Draw, Sharding, step_grads};
 use crate::checkpoint::CheckpointManager;
@@ -202,6 +209,9 @@ pub type LossFn<'f, M> = dyn Fn(&M, &Batch, Draw) -> Result<Tensor<1>, TrainErro
 pub type SaveFn<'f, M> =
     dyn Fn(CheckpointWriter, &M, Option<&Ema<M>>) -> Result<CheckpointWriter, CheckpointError> + 'f;
 
+/// Measures a model's fit to a fixed batch of training windows (see the module doc).
+pub type FitFn<'f, M> = dyn Fn(&M, &Batch) -> Result<FitRecord, TrainError> + 'f;
+
 /// Validation losses per checkpoint period (see the module doc).
 pub const VALIDATIONS_PER_CHECKPOINT: u64 = 5;
 
@@ -243,6 +253,7 @@ pub fn run_stage<M: Module + Send>(
     loader: &mut BatchLoader,
     loss_fn: &LossFn<'_, M>,
     save: &SaveFn<'_, M>,
+    fit: Option<&FitFn<'_, M>>,
 ) -> Result<(M, Option<Ema<M>>), TrainError> {
     let log_path = ctx.run_dir.join(format!("loss_{}.jsonl", plan.name));
     let (done, mut optim, mut ema, mut elapsed, mut log) = match resume {
@@ -275,6 +286,7 @@ pub fn run_stage<M: Module + Send>(
         total: plan.steps,
     });
     let val_batches = loader.validation_batches()?;
+    let fit_batch = fit.map(|_| loader.fit_batch()).transpose()?;
     let val_every = (ctx.checkpoint_every / VALIDATIONS_PER_CHECKPOINT).max(1);
     let mut clock = Instant::now();
     for local in done..plan.steps {
@@ -311,14 +323,28 @@ pub fn run_stage<M: Module + Send>(
         } else {
             None
         };
+        let checkpoint = (local + 1) % ctx.checkpoint_every == 0 || local + 1 == plan.steps;
+        let fit = match (fit, &fit_batch) {
+            (Some(f), Some(batch)) if checkpoint => {
+                Some(f(ema.as_ref().map_or(&model, |e| &e.model), batch)?)
+            }
+            _ => None,
+        };
         elapsed += clock.elapsed().as_secs_f64();
         clock = Instant::now();
-        log.log(local + 1, value, lr, elapsed, val_loss)?;
+        log.write(&LossRecord {
+            step: local + 1,
+            loss: value,
+            lr,
+            secs: elapsed,
+            val_loss: val_loss.filter(|v| v.is_finite()),
+            fit,
+        })?;
         (ctx.progress)(Event::Step {
             step: local + 1,
             loss: value,
         });
-        if (local + 1) % ctx.checkpoint_every == 0 || local + 1 == plan.steps {
+        if checkpoint {
             let state = TrainState {
                 step: global + 1,
                 stage: plan.name.to_owned(),
