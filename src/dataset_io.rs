@@ -6,7 +6,8 @@
 //! `data/state` f32 [N, state_dim] (x_t), `data/target` f32 [N, action_dim] (a_t as applied),
 //! `data/tactile` f32 [N, 748, 3] (DG-5F taxels, N) or u8 [N, 4, 72, 72, 3] (Digit360),
 //! `data/agentview_image` and `data/wristview_image` u8 [N, H, W, 3], `data/time` f64 [N]
-//! (s since the episode start); `meta/episode_ends` i64 [E], `meta/episode_seed` u64 [E],
+//! (s since the episode start), `data/object_state` f32 [N, D_obj] (the task's object
+//! features, their layout in the root attribute `object_state_layout`); `meta/episode_ends` i64 [E], `meta/episode_seed` u64 [E],
 //! `meta/attempt_index` i64 [E].
 
 use std::collections::BTreeMap;
@@ -40,6 +41,7 @@ impl CollectMeta {
         let robot = env.env().robot().spec();
         let control = env.env().controller().config();
         let image = [camera.height, camera.width, 3];
+        let object = env.task().object_state_layout();
         let reference = cgp_env::rotation::wxyz(&env.env().robot().ee_reference);
         let tactile = match robot.tactile_kind {
             cgp_env::robot::TactileKind::TaxelArray => DType::F32,
@@ -51,6 +53,8 @@ impl CollectMeta {
             ArraySpec::new(cgp_data::TARGET, DType::F32, &[robot.target_layout().dim()])
                 .with_chunk_steps(512),
             ArraySpec::new(cgp_data::TIME, DType::F64, &[]).with_chunk_steps(512),
+            ArraySpec::new(cgp_data::OBJECT_STATE, DType::F32, &[object.dim()])
+                .with_chunk_steps(512),
             ArraySpec::new(cgp_data::TACTILE, tactile, robot.tactile_shape).with_chunk_steps(32),
         ];
         for name in CAMERAS {
@@ -65,7 +69,7 @@ impl CollectMeta {
                 ArraySpec::new(cgp_data::ATTEMPT_INDEX, DType::I64, &[]),
             ],
         };
-        let attrs = json!({
+        let mut attrs = json!({
             "task": spec.name,
             "robot": robot.name,
             "seed": seed,
@@ -86,6 +90,7 @@ impl CollectMeta {
             "cgp_version": env!("CARGO_PKG_VERSION"),
             "mujoco_version": cgp_env::MUJOCO_VERSION,
         });
+        attrs[cgp_data::OBJECT_STATE_LAYOUT_ATTR] = layout_json(&object);
         Self {
             task: spec.name.to_owned(),
             seed,
@@ -296,6 +301,10 @@ pub fn to_episode(attempt: u64, record: &EpisodeRecord) -> anyhow::Result<Episod
     let mut episode = Episode::new(record.steps)
         .with_data(cgp_data::STATE, ArrayData::F32(record.state.clone()))
         .with_data(cgp_data::TARGET, ArrayData::F32(record.target.clone()))
+        .with_data(
+            cgp_data::OBJECT_STATE,
+            ArrayData::F32(record.object_state.clone()),
+        )
         .with_data(
             cgp_data::TIME,
             ArrayData::F64(record.time_secs.iter().map(|t| t - t0).collect()),

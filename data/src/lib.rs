@@ -61,6 +61,11 @@ pub const STATE: &str = "state";
 pub const TARGET: &str = "target";
 /// Standard `data/` key: tactile, f32 `[N, 748, 3]` or u8 `[N, 4, 72, 72, 3]`.
 pub const TACTILE: &str = "tactile";
+/// Standard `data/` key: the task's object features, f32 `[N, D_obj]` (their named layout
+/// is the root attribute [`OBJECT_STATE_LAYOUT_ATTR`]).
+pub const OBJECT_STATE: &str = "object_state";
+/// Root attribute: the layout of `data/object_state`, `[{name, start, end}, ..]`.
+pub const OBJECT_STATE_LAYOUT_ATTR: &str = "object_state_layout";
 /// Suffix of every camera key: camera `name` is stored under `data/<name>_image`.
 pub const IMAGE_SUFFIX: &str = "_image";
 /// Standard `data/` key: third-person camera, u8 `[N, H, W, 3]`.

@@ -4,7 +4,8 @@
 //! - images: `N_i × H × W × 3` u8, cameras in [`CAMERAS`] order (agent view, wrist view);
 //! - tactile: the 748 × 3 taxel forces (f32, N) for the DG-5F, or the 4 × 72 × 72 × 3
 //!   Digit360 images (u8) for the Allegro;
-//! - state: x_t.
+//! - state: x_t;
+//! - object_state: the task's object features (filled in by the task's environment).
 //!
 //! **Camera resolution.** [`CameraConfig::default`] is 90 × 160 (H × W), the paper's 9:16
 //! simulation aspect at half its 180 × 320 size, chosen for CPU rendering speed; the
@@ -76,6 +77,9 @@ pub struct Observation {
     pub tactile: Tactile,
     /// x_t.
     pub state: Vec<f64>,
+    /// The task's object features (its `object_state_layout`), filled in by the task's
+    /// environment (`cgp_tasks::TaskEnv::observe`); empty from bare [`Sensors`].
+    pub object_state: Vec<f64>,
 }
 
 /// Why sensors could not be built.
@@ -227,6 +231,7 @@ impl Sensors {
             camera: self.camera,
             tactile,
             state: env.state(),
+            object_state: Vec::new(),
         })
     }
 }

@@ -23,6 +23,7 @@
 //! | ours | LeRobot feature |
 //! | --- | --- |
 //! | `data/state` | `observation.state` |
+//! | `data/object_state` | `observation.environment_state` (LeRobot's object features) |
 //! | `data/target` | `action` |
 //! | `data/tactile`, float32 `[748, 3]` | `observation.tactile` (`Array2D`) |
 //! | `data/tactile`, uint8 `[4, H, W, 3]` | images `observation.images.tactile_<i>`, one a sensor, PNG in the data table |
@@ -31,7 +32,7 @@
 //! | other numeric `data/<key>` | `observation.<key>` |
 //!
 //! plus LeRobot's `frame_index`, `episode_index`, `index` and `task_index`. The state and
-//! action dimensions are named from the dataset's `state_layout` / `target_layout`
+//! action dimensions (and the object features') are named from the dataset's `state_layout` / `target_layout` (`object_state_layout`)
 //! (`ee_pos.0`, …). Everything is one chunk and one file per table or stream.
 //!
 //! Written into a temporary folder beside `OUT` and renamed when complete
@@ -64,6 +65,8 @@ pub const INFO_FILE: &str = "meta/info.json";
 pub const STATS_FILE: &str = "meta/stats.json";
 /// LeRobot's name for the state.
 pub const STATE_FEATURE: &str = "observation.state";
+/// LeRobot's name for the task's object features (`data/object_state`).
+pub const ENV_STATE_FEATURE: &str = "observation.environment_state";
 /// LeRobot's name for the action.
 pub const ACTION_FEATURE: &str = "action";
 /// Our taxel array's feature name.
@@ -168,6 +171,7 @@ fn plan(dataset: &Dataset) -> Result<Plan, ExportError> {
         let name = match key.as_str() {
             k if k == cgp_data::TIME => continue,
             k if k == cgp_data::STATE => STATE_FEATURE.to_owned(),
+            k if k == cgp_data::OBJECT_STATE => ENV_STATE_FEATURE.to_owned(),
             k if k == cgp_data::TARGET => ACTION_FEATURE.to_owned(),
             k if k == cgp_data::TACTILE && info.dtype != DType::U8 => TACTILE_FEATURE.to_owned(),
             k => format!("observation.{k}"),
@@ -368,6 +372,9 @@ fn write_all(dataset: &Dataset, root: &Path) -> Result<LerobotSummary, ExportErr
                 let layout = match key.as_str() {
                     k if k == cgp_data::STATE => attrs.get("state_layout"),
                     k if k == cgp_data::TARGET => attrs.get("target_layout"),
+                    k if k == cgp_data::OBJECT_STATE => {
+                        attrs.get(cgp_data::OBJECT_STATE_LAYOUT_ATTR)
+                    }
                     _ => None,
                 };
                 let names = if shape.len() == 1 {

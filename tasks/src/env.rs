@@ -147,7 +147,7 @@ impl TaskEnv {
         self.task.demonstrator(&self.env, &mut rng)
     }
 
-    /// Reads o_t.
+    /// Reads o_t, with the task's object features.
     ///
     /// # Errors
     /// [`TaskError::Sensor`] if rendering fails; [`TaskError::Reset`] if the env was
@@ -159,7 +159,9 @@ impl TaskEnv {
                 reason: "observe() needs sensors: build the TaskEnv with a camera size".to_owned(),
             });
         };
-        Ok(sensors.observe(&mut self.env)?)
+        let mut obs = sensors.observe(&mut self.env)?;
+        obs.object_state = self.task.object_state(&self.env);
+        Ok(obs)
     }
 
     /// Applies target a_t and runs one policy period, calling the task's hooks around

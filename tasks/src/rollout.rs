@@ -1,5 +1,5 @@
 //! Demonstration rollouts: run a task's scripted demonstrator for one episode and record
-//! the (x_t, u_t, images_t, a_t, t) columns that become a dataset episode.
+//! the (x_t, object state, u_t, images_t, a_t, t) columns that become a dataset episode.
 
 use cgp_env::observation::Tactile;
 use serde::Serialize;
@@ -47,6 +47,8 @@ pub struct EpisodeRecord {
     pub target: Vec<f32>,
     /// Simulation time of each observation, s.
     pub time_secs: Vec<f64>,
+    /// The task's object features, f32, `steps × object_state_layout().dim()`.
+    pub object_state: Vec<f32>,
     /// u_t; `None` for a rollout without sensors.
     pub tactile: Option<TactileColumn>,
     /// Per camera (agent view, wrist view), `steps × H × W × 3` u8; empty without sensors.
@@ -79,6 +81,7 @@ pub fn rollout_demo(
         state: Vec::new(),
         target: Vec::new(),
         time_secs: Vec::new(),
+        object_state: Vec::new(),
         tactile: None,
         images: Vec::new(),
     };
@@ -117,11 +120,15 @@ fn record_observation(
     if !sensors {
         rec.state
             .extend(env.env().state().iter().map(|&v| v as f32));
+        let object = env.task().object_state(env.env());
+        rec.object_state.extend(object.iter().map(|&v| v as f32));
         rec.time_secs.push(env.env().sim().time_secs());
         return Ok(());
     }
     let obs = env.observe()?;
     rec.state.extend(obs.state.iter().map(|&v| v as f32));
+    rec.object_state
+        .extend(obs.object_state.iter().map(|&v| v as f32));
     rec.time_secs.push(obs.time_secs);
     match (obs.tactile, &mut rec.tactile) {
         (Tactile::Array(v), Some(TactileColumn::Array(col))) => col.extend(v),

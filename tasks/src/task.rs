@@ -8,6 +8,7 @@
 //! which steps the compliance controller at the physics rate and takes targets at the
 //! policy rate (5 Hz).
 
+use cgp_env::spaces::Layout;
 use cgp_env::{RobotSim, RobotSimError, SimError};
 use serde::Serialize;
 
@@ -151,6 +152,20 @@ pub trait Task: Send {
     /// The task's settings, as saved in dataset attributes.
     fn config(&self) -> serde_json::Value {
         serde_json::Value::Null
+    }
+
+    /// The object features a policy may observe (diffusion_policy's `*_lowdim` object
+    /// keys, LeRobot's `observation.environment_state`), as named fields with units in
+    /// their names. They are physical and without aliases (one pose, one vector: no body
+    /// quaternion of a symmetric object), and never hold a demonstrator's phase or timer.
+    /// A task without objects returns an empty layout.
+    fn object_state_layout(&self) -> Layout {
+        Layout::new(&[])
+    }
+
+    /// The values of [`Task::object_state_layout`] now, in its order and of its width.
+    fn object_state(&self, _env: &RobotSim) -> Vec<f64> {
+        Vec::new()
     }
 
     /// Task-specific measurements for reports, e.g. peak egg force, dirt cleared.

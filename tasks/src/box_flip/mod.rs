@@ -26,6 +26,7 @@ use crate::demonstrator::Demonstrator;
 use crate::objects::{FreeBody, body_pos, body_rotation, subtree, touching};
 use crate::robot_init::{RobotInit, randomize_robot};
 use crate::seeding::TaskRng;
+use cgp_env::spaces::Layout;
 use crate::task::{Failure, Task, TaskError, TaskSpec};
 
 pub use config::{BoxFlipConfig, RobotInitConfig};
@@ -319,6 +320,39 @@ impl Task for BoxFlip {
             self.config.hold_secs,
             self.robot_touches(env)
         )
+    }
+
+    /// The box centre (world, m), its long axis as the outer product `u uᵀ` (xx, yy, zz,
+    /// xy, xz, yz: the box is end-symmetric and square in section, so `u` and `-u`, and
+    /// any quarter turn about `u`, are the same box and give the same features) and its
+    /// tilt from vertical (rad).
+    fn object_state_layout(&self) -> Layout {
+        Layout::new(&[
+            ("box_centre_world_m", 3),
+            ("box_long_axis_outer_world", 6),
+            ("box_tilt_rad", 1),
+        ])
+    }
+
+    fn object_state(&self, env: &RobotSim) -> Vec<f64> {
+        let Some(b) = self.bound.as_ref() else {
+            return vec![0.0; self.object_state_layout().dim()];
+        };
+        let p = b.flip_box.pos(env.sim());
+        let u = body_rotation(env.sim(), b.flip_box.body).column(2).into_owned();
+        let tilt_rad = u.z.abs().clamp(0.0, 1.0).acos();
+        vec![
+            p.x,
+            p.y,
+            p.z,
+            u.x * u.x,
+            u.y * u.y,
+            u.z * u.z,
+            u.x * u.y,
+            u.x * u.z,
+            u.y * u.z,
+            tilt_rad,
+        ]
     }
 
     fn metrics(&self, env: &RobotSim) -> serde_json::Value {

@@ -23,6 +23,7 @@ use crate::demonstrator::Demonstrator;
 use crate::objects::{FreeBody, body_pos, subtree};
 use crate::robot_init::{RobotInit, randomize_robot};
 use crate::seeding::TaskRng;
+use cgp_env::spaces::Layout as FeatureLayout;
 use crate::task::{Failure, Task, TaskError, TaskSpec};
 use parts::{Dirt, Sponge};
 
@@ -423,6 +424,25 @@ impl Task for DishWipe {
             return "sponge still held by the hand".to_owned();
         }
         "sponge not resting on the table".to_owned()
+    }
+
+    /// The dish centre and the sponge centre (world, m; the dish is round, so its
+    /// position is its pose) and the fraction of the dirt cleared so far.
+    fn object_state_layout(&self) -> FeatureLayout {
+        FeatureLayout::new(&[
+            ("dish_centre_world_m", 3),
+            ("sponge_centre_world_m", 3),
+            ("dirt_cleared_fraction", 1),
+        ])
+    }
+
+    fn object_state(&self, env: &RobotSim) -> Vec<f64> {
+        let Some(b) = self.bound.as_ref() else {
+            return vec![0.0; self.object_state_layout().dim()];
+        };
+        let d = b.dish.pos(env.sim());
+        let s = b.sponge.centre(env.sim());
+        vec![d.x, d.y, d.z, s.x, s.y, s.z, b.dirt.cleared_fraction()]
     }
 
     fn metrics(&self, env: &RobotSim) -> serde_json::Value {

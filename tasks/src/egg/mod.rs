@@ -26,6 +26,7 @@ use crate::demonstrator::Demonstrator;
 use crate::objects::subtree;
 use crate::robot_init::randomize_robot;
 use crate::seeding::TaskRng;
+use cgp_env::spaces::Layout;
 use crate::task::{Failure, Task, TaskError, TaskSpec};
 
 /// Equatorial radius of the egg, m (the object file's `B_M`): its centre rests this far
@@ -320,6 +321,27 @@ impl Task for EggTask {
             self.episode.best_held_secs,
             self.config.hold_secs
         )
+    }
+
+    /// The egg centre (world, m), its long axis towards the pointy end (world, unit; an
+    /// egg has one pointy end, so the vector has no alias) and the fragments' spread (m:
+    /// 0 while intact, growing once it breaks).
+    fn object_state_layout(&self) -> Layout {
+        Layout::new(&[
+            ("egg_centre_world_m", 3),
+            ("egg_pointy_axis_world", 3),
+            ("egg_spread_m", 1),
+        ])
+    }
+
+    fn object_state(&self, env: &RobotSim) -> Vec<f64> {
+        let Some(b) = self.bound.as_ref() else {
+            return vec![0.0; self.object_state_layout().dim()];
+        };
+        let sim = env.sim();
+        let c = b.shell.centre(sim);
+        let axis = b.shell.quat(sim) * Vector3::x();
+        vec![c.x, c.y, c.z, axis.x, axis.y, axis.z, b.shell.spread_m(sim)]
     }
 
     fn metrics(&self, env: &RobotSim) -> serde_json::Value {

@@ -37,6 +37,7 @@ use crate::demonstrator::Demonstrator;
 use crate::objects::{body_pos, subtree};
 use crate::robot_init::randomize_robot;
 use crate::seeding::TaskRng;
+use cgp_env::spaces::Layout;
 use crate::task::{Failure, Task, TaskError, TaskSpec};
 
 /// The `jar-open` task's registry entry.
@@ -286,6 +287,26 @@ impl Task for JarOpenTask {
             self.config.fallen_below_rim_m,
             b.jar.lid_off_axis_m(sim)
         )
+    }
+
+    /// The jar's base and the lid's origin (world, m; both round, so positions are their
+    /// poses) and how far the lid has been unscrewed (rad, unwrapped from the thread).
+    fn object_state_layout(&self) -> Layout {
+        Layout::new(&[
+            ("jar_base_world_m", 3),
+            ("lid_origin_world_m", 3),
+            ("lid_turned_rad", 1),
+        ])
+    }
+
+    fn object_state(&self, env: &RobotSim) -> Vec<f64> {
+        let Some(b) = self.bound.as_ref() else {
+            return vec![0.0; self.object_state_layout().dim()];
+        };
+        let sim = env.sim();
+        let j = b.jar.base_pos(sim);
+        let l = b.jar.lid_pos(sim);
+        vec![j.x, j.y, j.z, l.x, l.y, l.z, b.jar.turned_rad(sim)]
     }
 
     fn metrics(&self, env: &RobotSim) -> serde_json::Value {
