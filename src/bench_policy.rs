@@ -103,6 +103,7 @@ fn dg5f(profile: &Profile) -> DataSpec {
             cgp_data::WRISTVIEW_IMAGE.into(),
         ],
         image_size: profile.vision.image_size,
+        object_state: None,
     }
 }
 
@@ -145,6 +146,7 @@ pub fn raw_obs(spec: &DataSpec, batch: usize, frames: usize, seed: u64) -> RawOb
         images,
         image_size: spec.image_size,
         tactile,
+        object_state: None,
     }
 }
 

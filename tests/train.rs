@@ -103,6 +103,7 @@ fn history() -> ObservationHistory {
                 width: 32,
             },
             tactile: Tactile::Array(row("tactile", r).as_f32().expect("f32").to_vec()),
+            object_state: Vec::new(),
             state,
         });
     }
@@ -236,6 +237,7 @@ fn observation(data: &Dataset, r: usize) -> Observation {
             width: 32,
         },
         tactile: Tactile::Array(row(cgp_data::TACTILE).as_f32().expect("f32").to_vec()),
+        object_state: Vec::new(),
         state: row(cgp_data::STATE)
             .as_f32()
             .expect("f32")

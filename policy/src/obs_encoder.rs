@@ -1,10 +1,12 @@
-//! The observation encoder: per time step, both cameras' features, an optional tactile
-//! feature and the state x_t are concatenated, and the T_o = 2 steps are concatenated
+//! The observation encoder: per time step, the cameras' features, an optional tactile
+//! feature, the optional object features and the state x_t are concatenated, and the T_o = 2 steps are concatenated
 //! into the U-Net's global condition (paper Sec. III.D; diffusion_policy's
 //! `DiffusionUnetHybridImagePolicy`, `global_cond = obs_features.reshape(B, -1)`).
 //!
 //! Per step the layout is `[camera 0 (agent view) | camera 1 (wrist view) | tactile |
-//! state]`, steps oldest first. The tactile branch is a plain input: the caller runs
+//! object | state]`, steps oldest first. The object-state track has no cameras
+//! (`num_cameras = 0`) and takes the task's object features instead (diffusion_policy's
+//! low-dim object keys, already normalised by the caller). The tactile branch is a plain input: the caller runs
 //! whichever tactile encoder the method uses (the array ResNet1D, the Digit360
 //! attention of [`crate::digit_attention`], …) and passes its `[B, T_o, D_t]` output, so
 //! visuomotor (no tactile) vs visuotactile is `tactile_dim: None` vs `Some(D_t)`. The
@@ -44,6 +46,17 @@ pub enum ObsEncoderError {
         /// The configured tactile width.
         dim: usize,
     },
+    /// Object features given to an encoder without them.
+    #[error("observation encoder: object features given, but the encoder takes none (object_dim = 0)")]
+    UnexpectedObjectState,
+    /// An object-state encoder without object features.
+    #[error(
+        "observation encoder: object features ([batch, T_o, {dim}]) missing for an object-state encoder"
+    )]
+    MissingObjectState {
+        /// The configured object width.
+        dim: usize,
+    },
     /// An input has the wrong shape.
     #[error("observation encoder: {what} has shape {got:?}, expected {expected:?}")]
     Shape {
@@ -73,6 +86,9 @@ pub struct ObsEncoderConfig {
     /// Observation horizon T_o.
     #[config(default = 2)]
     pub obs_horizon: usize,
+    /// Width of the object features per step (0: none; the object-state track's input).
+    #[config(default = 0)]
+    pub object_dim: usize,
 }
 
 impl ObsEncoderConfig {
@@ -81,9 +97,12 @@ impl ObsEncoderConfig {
         self.tactile_dim.is_some()
     }
 
-    /// Width of one step's features: cameras + tactile + state.
+    /// Width of one step's features: cameras + tactile + object + state.
     pub fn step_dim(&self) -> usize {
-        self.num_cameras * self.camera.feature_dim + self.tactile_dim.unwrap_or(0) + self.state_dim
+        self.num_cameras * self.camera.feature_dim
+            + self.tactile_dim.unwrap_or(0)
+            + self.object_dim
+            + self.state_dim
     }
 
     /// Width of the global condition, `T_o · step_dim` (the U-Net's `global_cond_dim`).
@@ -99,6 +118,7 @@ impl ObsEncoderConfig {
                 .collect(),
             state_dim: self.state_dim,
             tactile_dim: self.tactile_dim,
+            object_dim: self.object_dim,
             obs_horizon: self.obs_horizon,
             feature_dim: self.camera.feature_dim,
         }
@@ -112,6 +132,8 @@ pub struct ObsInput {
     pub images: Vec<Tensor<5>>,
     /// `[batch, T_o, tactile_dim]` encoded tactile features, for a visuotactile encoder.
     pub tactile: Option<Tensor<3>>,
+    /// `[batch, T_o, object_dim]` object features, for an encoder with `object_dim > 0`.
+    pub object_state: Option<Tensor<3>>,
     /// `[batch, T_o, state_dim]` states.
     pub state: Tensor<3>,
 }
@@ -122,6 +144,7 @@ pub struct ObsEncoder {
     cameras: Vec<CameraEncoder>,
     state_dim: usize,
     tactile_dim: Option<usize>,
+    object_dim: usize,
     obs_horizon: usize,
     feature_dim: usize,
 }
@@ -147,8 +170,10 @@ fn check<const D: usize>(
 impl ObsEncoder {
     /// Width of the global condition, `T_o · step width`.
     pub fn output_dim(&self) -> usize {
-        let step =
-            self.cameras.len() * self.feature_dim + self.tactile_dim.unwrap_or(0) + self.state_dim;
+        let step = self.cameras.len() * self.feature_dim
+            + self.tactile_dim.unwrap_or(0)
+            + self.object_dim
+            + self.state_dim;
         self.obs_horizon * step
     }
 
@@ -188,6 +213,15 @@ impl ObsEncoder {
                 parts.push(tactile);
             }
             (None, None) => {}
+        }
+        match (self.object_dim, input.object_state) {
+            (0, None) => {}
+            (0, Some(_)) => return Err(ObsEncoderError::UnexpectedObjectState),
+            (dim, None) => return Err(ObsEncoderError::MissingObjectState { dim }),
+            (dim, Some(object)) => {
+                check("object features".into(), &object, &[batch, t_o, dim])?;
+                parts.push(object);
+            }
         }
         parts.push(input.state);
         Ok(Tensor::cat(parts, 2))
@@ -241,8 +275,43 @@ mod tests {
             tactile: tactile.map(|d| {
                 Tensor::<3>::random([batch, 2, d], Distribution::Normal(0.0, 1.0), device)
             }),
+            object_state: None,
             state: Tensor::<3>::random([batch, 2, 5], Distribution::Normal(0.0, 1.0), device),
         }
+    }
+
+    #[test]
+    fn an_object_state_encoder_without_cameras_lays_out_object_then_state() {
+        let device = default_device();
+        let config = ObsEncoderConfig::new(5)
+            .with_num_cameras(0)
+            .with_object_dim(4);
+        assert_eq!(config.output_dim(), 2 * (4 + 5));
+        let encoder = config.init(&device);
+        let mut obs = input(2, 0, None, &device);
+        assert_eq!(
+            encoder.forward(obs.clone()).err(),
+            Some(ObsEncoderError::MissingObjectState { dim: 4 })
+        );
+        let object = Tensor::<3>::random([2, 2, 4], Distribution::Normal(0.0, 1.0), &device);
+        obs.object_state = Some(object.clone());
+        let cond = encoder.forward(obs.clone()).expect("fits");
+        assert_eq!(cond.dims(), [2, encoder.output_dim()]);
+        for t in 0..2 {
+            let got_obj = cond.clone().narrow(1, t * 9, 4);
+            let got_state = cond.clone().narrow(1, t * 9 + 4, 5);
+            let want_obj = object.clone().narrow(1, t, 1).reshape([2, 4]);
+            let want_state = obs.state.clone().narrow(1, t, 1).reshape([2, 5]);
+            assert_eq!(got_obj.into_data(), want_obj.into_data());
+            assert_eq!(got_state.into_data(), want_state.into_data());
+        }
+        let vm = tiny(None).init(&device);
+        let mut extra = input(1, 2, None, &device);
+        extra.object_state = Some(Tensor::<3>::zeros([1, 2, 4], &device));
+        assert_eq!(
+            vm.forward(extra).err(),
+            Some(ObsEncoderError::UnexpectedObjectState)
+        );
     }
 
     #[test]

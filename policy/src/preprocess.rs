@@ -6,7 +6,7 @@
 //! [`ObsBatch`].
 //!
 //! **Normalisation** (diffusion_policy's `LinearNormalizer`, mode `limits`):
-//! - state and target: per dimension onto [−1, 1];
+//! - state, target and the task's object features: per dimension onto [−1, 1];
 //! - taxel forces: per force component (normal, shear-x, shear-y) over all taxels, so that
 //!   a taxel that is rarely touched is not blown up to full range by its own tiny maximum;
 //! - camera images and Digit360 images: `v ↦ 2·v/255 − 1` (no statistics);
@@ -18,7 +18,7 @@
 //! [`crate::vision::CropConfig`].
 
 use burn::tensor::{Device, Tensor, TensorData};
-use cgp_data::{STATE, TACTILE};
+use cgp_data::{OBJECT_STATE, STATE, TACTILE};
 use serde::{Deserialize, Serialize};
 
 use crate::methods::build::{DataSpec, RunConfig, TactileSpec};
@@ -63,6 +63,9 @@ pub struct Normalizers {
     pub action: MinMaxNormalizer,
     /// Taxel forces, per force component (tactile arrays only).
     pub tactile: Option<MinMaxNormalizer>,
+    /// The task's object features (per dimension; the object-state track only).
+    #[serde(default)]
+    pub object_state: Option<MinMaxNormalizer>,
     /// CGP: the tactile latents h (per dimension), fitted after the VAE stage.
     #[serde(default)]
     pub latent: Option<MinMaxNormalizer>,
@@ -123,6 +126,8 @@ pub struct RawObs<'a> {
     /// Normalised taxel forces `[batch · frames · taxels · 3]`, or Digit360 bytes
     /// `[batch · frames · sensors · s · s · 3]`.
     pub tactile: Option<RawTactile<'a>>,
+    /// `[batch · frames · object_dim]` normalised object features (object-state track).
+    pub object_state: Option<std::borrow::Cow<'a, [f32]>>,
 }
 
 /// Tactile part of [`RawObs`].
@@ -225,9 +230,26 @@ impl ImagePipeline {
                 ));
             }
         };
+        let object_state = match (&raw.object_state, spec.object_state) {
+            (Some(v), Some(dim)) => Some(tensor(v, vec![b, t, dim], device, OBJECT_STATE)?),
+            (None, None) => None,
+            (Some(_), None) => {
+                return Err(shape_err(
+                    OBJECT_STATE,
+                    "object features given, but the model observes none",
+                ));
+            }
+            (None, Some(dim)) => {
+                return Err(shape_err(
+                    OBJECT_STATE,
+                    format!("the model observes {dim} object features and none were given"),
+                ));
+            }
+        };
         Ok(ObsBatch {
             images,
             tactile,
+            object_state,
             state,
         })
     }

@@ -38,6 +38,7 @@ fn spec(digit: bool) -> DataSpec {
             cgp_data::WRISTVIEW_IMAGE.into(),
         ],
         image_size: IMAGE,
+        object_state: None,
     }
 }
 
@@ -78,6 +79,7 @@ fn history(seed: u64, digit: bool) -> ObservationHistory {
                 width: IMAGE[1],
             },
             tactile,
+            object_state: Vec::new(),
             state,
         });
     }

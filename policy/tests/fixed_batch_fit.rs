@@ -32,6 +32,7 @@ fn data_spec() -> DataSpec {
         tactile: Some(TactileSpec::Array { taxels: 748 }),
         cameras: vec!["agent".into(), "wrist".into()],
         image_size: [36, 64],
+        object_state: None,
     }
 }
 
@@ -48,6 +49,7 @@ fn batch(run: &RunConfig, width: usize, device: &Device) -> (ObsBatch, Tensor<3>
         tactile: run.method.uses_tactile().then(|| {
             TactileBatch::Array(Tensor::random([B, h.n_obs_steps, 748, 3], uniform, device))
         }),
+        object_state: None,
         state: Tensor::random([B, h.n_obs_steps, run.data.state_dim], uniform, device),
     };
     let mut y = Vec::with_capacity(B * h.horizon * width);

@@ -58,6 +58,7 @@ fn spec(digit: bool, tactile: bool) -> DataSpec {
             cgp_data::WRISTVIEW_IMAGE.into(),
         ],
         image_size: IMAGE,
+        object_state: None,
     }
 }
 
@@ -85,6 +86,7 @@ fn history(digit: bool, n_obs: usize) -> ObservationHistory {
             } else {
                 Tactile::Array((0..748 * 3).map(|i| (i % 7) as f32 * 0.1).collect())
             },
+            object_state: Vec::new(),
             state,
         });
     }

@@ -84,9 +84,14 @@ pub fn row_key(method: &str, from_training_demos: bool) -> String {
 pub struct Cell {
     /// The task.
     pub task: String,
-    /// The row: the method's name ([`row_key`]: with [`TRAINING_STARTS`] for rollouts
+    /// The row: the method's report name for what it saw ([`row_key`] of
+    /// `EvalIdentity::row_name`: DP-VM, DP-S, …, with [`TRAINING_STARTS`] for rollouts
     /// from its training demos), or [`DEMONSTRATOR`].
     pub method: String,
+    /// The method's registry name (`cgp`, `dp-vt`, `dp-vm`; empty for the demonstrator):
+    /// rows are ordered by it.
+    #[serde(default)]
+    pub method_id: String,
     /// The paper's figure: the mean of the per-checkpoint success rates.
     pub rate: f64,
     /// 95 % Wilson interval of all episodes pooled.
@@ -194,10 +199,11 @@ pub fn eval_cell(dir: &Path) -> anyhow::Result<(Cell, GroundingRow)> {
         None
     };
     let (text, reduced) = protocol(id.checkpoints.len(), id.episodes);
-    let row = row_key(&id.method, id.from_training_demos());
+    let row = row_key(id.row_name(), id.from_training_demos());
     let cell = Cell {
         task: id.task.clone(),
         method: row.clone(),
+        method_id: id.method.clone(),
         rate: summary.mean_over_checkpoints,
         ci95: summary.success.ci95,
         successes: summary.success.successes,
@@ -249,6 +255,7 @@ pub fn demonstrator_cell(path: &Path) -> anyhow::Result<Cell> {
     Ok(Cell {
         task,
         method: DEMONSTRATOR.to_owned(),
+        method_id: String::new(),
         rate: report.success_rate(),
         ci95: [lo, hi],
         successes: report.successes,
@@ -305,11 +312,20 @@ pub fn compare(evals: &[PathBuf], demos: &[PathBuf]) -> anyhow::Result<Compariso
         .filter(|t| cells.iter().any(|c| c.task == *t))
         .map(str::to_owned)
         .collect();
-    let mut rows: Vec<String> = METHODS
+    // methods in registry order; within one, its report names (what it saw) in order,
+    // each held out first and then from its training starts
+    let mut keys: Vec<(usize, &str, bool, &str)> = cells
         .iter()
-        .flat_map(|m| [row_key(m.name(), false), row_key(m.name(), true)])
-        .filter(|m| cells.iter().any(|c| &c.method == m))
+        .filter_map(|c| {
+            let m = METHODS.iter().position(|m| m.name() == c.method_id)?;
+            let demos = c.method.ends_with(TRAINING_STARTS);
+            let base = c.method.strip_suffix(TRAINING_STARTS).unwrap_or(&c.method);
+            Some((m, base, demos, c.method.as_str()))
+        })
         .collect();
+    keys.sort_unstable();
+    keys.dedup();
+    let mut rows: Vec<String> = keys.into_iter().map(|k| k.3.to_owned()).collect();
     if cells.iter().any(|c| c.method == DEMONSTRATOR) {
         rows.push(DEMONSTRATOR.to_owned());
     }

@@ -38,11 +38,13 @@ fn eval_dir(
         identity: EvalIdentity {
             run: root.join("no-run").display().to_string(),
             method: method.into(),
+            label: String::new(),
             profile: "cpu".into(),
             task: task.into(),
             checkpoints: checkpoints.clone(),
             episodes,
             seed: 0,
+            demo_seeds: Vec::new(),
             protocol: Protocol {
                 policy_hz: 5.0,
                 horizon: 16,

@@ -389,6 +389,7 @@ pub fn prepare(mut config: EvalConfig) -> anyhow::Result<Prepared> {
     let identity = EvalIdentity {
         run: config.run_dir.display().to_string(),
         method: run.method.name().to_owned(),
+        label: run.method.label(&run.profile.observation),
         profile: run.profile.name.clone(),
         task: config.task.clone(),
         checkpoints: checkpoint_dirs

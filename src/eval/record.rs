@@ -113,6 +113,11 @@ pub struct EvalIdentity {
     pub run: String,
     /// The method.
     pub method: String,
+    /// The method's report name for what the policy saw
+    /// ([`cgp_policy::methods::Method::label`]: DP-VM with cameras, DP-S with the object
+    /// state, …). Empty in evals written before it, which read as the method's name.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub label: String,
     /// The training profile's name.
     pub profile: String,
     /// The task.
@@ -132,6 +137,15 @@ pub struct EvalIdentity {
 }
 
 impl EvalIdentity {
+    /// The report name: [`EvalIdentity::label`], or the method's name for an older eval.
+    pub fn row_name(&self) -> &str {
+        if self.label.is_empty() {
+            &self.method
+        } else {
+            &self.label
+        }
+    }
+
     /// Whether the episodes start from the run's training demos, not held-out seeds.
     pub fn from_training_demos(&self) -> bool {
         !self.demo_seeds.is_empty()

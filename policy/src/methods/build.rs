@@ -55,8 +55,12 @@ pub struct DataSpec {
     pub tactile: Option<TactileSpec>,
     /// Camera keys, in order.
     pub cameras: Vec<String>,
-    /// Camera image `[height, width]` as stored.
+    /// Camera image `[height, width]` as stored (unused without cameras).
     pub image_size: [usize; 2],
+    /// Width of the task's object features, for the object-state track (`None`: not
+    /// observed).
+    #[serde(default)]
+    pub object_state: Option<usize>,
 }
 
 /// A profile and data spec that do not give a model, named.
@@ -165,8 +169,19 @@ fn check_data(profile: &Profile, data: &DataSpec) -> Result<(), BuildError> {
             ),
         );
     }
+    if data.cameras.is_empty() && data.object_state.is_none() {
+        return fail(
+            "data.cameras",
+            "no camera images and no object features: the policy would observe nothing but \
+             its own state"
+                .into(),
+        );
+    }
+    if data.object_state == Some(0) {
+        return fail("data.object_state", "0 object features".into());
+    }
     if data.cameras.is_empty() {
-        return fail("data.cameras", "the dataset has no camera images".into());
+        return Ok(());
     }
     let v = &profile.vision;
     let d = v.downsample.max(1);
@@ -224,6 +239,7 @@ fn denoiser_config(
     let obs = ObsEncoderConfig::new(data.state_dim)
         .with_camera(camera)
         .with_num_cameras(data.cameras.len())
+        .with_object_dim(data.object_state.unwrap_or(0))
         .with_obs_horizon(profile.horizon.n_obs_steps);
     let u = &profile.unet;
     let unet = ConditionalUnet1dConfig::new(width, 0)
@@ -341,6 +357,7 @@ mod tests {
                 cgp_data::WRISTVIEW_IMAGE.into(),
             ],
             image_size: [90, 160],
+            object_state: None,
         }
     }
 

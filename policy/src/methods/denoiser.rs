@@ -132,6 +132,8 @@ pub struct ObsBatch {
     pub images: Vec<Tensor<5>>,
     /// Raw tactile, for the visuotactile methods.
     pub tactile: Option<TactileBatch>,
+    /// `[batch, T_o, object_dim]` normalised object features (the object-state track).
+    pub object_state: Option<Tensor<3>>,
     /// `[batch, T_o, state_dim]` normalised states.
     pub state: Tensor<3>,
 }
@@ -200,6 +202,7 @@ impl Denoiser {
         Ok(self.obs.forward(ObsInput {
             images: obs.images,
             tactile,
+            object_state: obs.object_state,
             state: obs.state,
         })?)
     }

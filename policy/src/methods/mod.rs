@@ -19,6 +19,8 @@ pub mod denoiser;
 
 use serde::{Deserialize, Serialize};
 
+use crate::profile::ObservationProfile;
+
 /// A method's registry name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Method {
@@ -81,22 +83,37 @@ impl Method {
         }
     }
 
-    /// The dataset keys the method needs.
-    pub fn required_keys(self) -> &'static [&'static str] {
-        match self {
-            Self::Cgp | Self::DpVt => &[
-                cgp_data::STATE,
-                cgp_data::TARGET,
-                cgp_data::TACTILE,
-                cgp_data::AGENTVIEW_IMAGE,
-                cgp_data::WRISTVIEW_IMAGE,
-            ],
-            Self::DpVm => &[
-                cgp_data::STATE,
-                cgp_data::TARGET,
-                cgp_data::AGENTVIEW_IMAGE,
-                cgp_data::WRISTVIEW_IMAGE,
-            ],
+    /// The dataset keys the method needs when it observes what `observation` says.
+    pub fn required_keys(self, observation: &ObservationProfile) -> Vec<String> {
+        let mut keys = vec![cgp_data::STATE.to_owned(), cgp_data::TARGET.to_owned()];
+        if self.uses_tactile() {
+            keys.push(cgp_data::TACTILE.to_owned());
+        }
+        if observation.object_state {
+            keys.push(cgp_data::OBJECT_STATE.to_owned());
+        }
+        keys.extend(observation.cameras.iter().map(|c| cgp_data::camera_key(c)));
+        keys
+    }
+
+    /// The method's name in reports, for what it observes: the paper's names with the
+    /// cameras (CGP, DP-VT, DP-VM); without cameras, `S` for the object state and `T`
+    /// for touch (CGP-S, DP-ST, DP-S); with both, `+S` (CGP+S, DP-VT+S, DP-VM+S). A
+    /// policy that sees neither is named for its proprioception alone (CGP-P, DP-PT, DP-P).
+    pub fn label(self, observation: &ObservationProfile) -> String {
+        let (cameras, object) = (observation.uses_cameras(), observation.object_state);
+        let touch = if self.uses_tactile() { "T" } else { "" };
+        match (self, cameras, object) {
+            (Self::Cgp, true, false) => "CGP".to_owned(),
+            (Self::Cgp, true, true) => "CGP+S".to_owned(),
+            (Self::Cgp, false, true) => "CGP-S".to_owned(),
+            (Self::Cgp, false, false) => "CGP-P".to_owned(),
+            (_, true, false) => format!("DP-V{}", if touch.is_empty() { "M" } else { touch }),
+            (_, true, true) => {
+                format!("DP-V{}+S", if touch.is_empty() { "M" } else { touch })
+            }
+            (_, false, true) => format!("DP-S{touch}"),
+            (_, false, false) => format!("DP-P{touch}"),
         }
     }
 }

@@ -54,6 +54,7 @@ fn obs(device: &Device, state_dim: usize, tactile: Option<TactileBatch>) -> ObsB
     ObsBatch {
         images: vec![image(), image()],
         tactile,
+        object_state: None,
         state: Tensor::<3>::random(
             [B, T_O, state_dim],
             Distribution::Uniform(-1.0, 1.0),
@@ -214,4 +215,40 @@ mod cgp {
         let err = bad.validate().expect_err("width");
         assert!(err.to_string().contains("input_dim is 25"), "{err}");
     }
+}
+
+#[test]
+fn reports_name_what_a_method_saw_and_the_keys_follow() {
+    use crate::profile::ObservationProfile;
+    let cameras = ObservationProfile::default();
+    let state = ObservationProfile {
+        cameras: Vec::new(),
+        object_state: true,
+    };
+    let both = ObservationProfile {
+        object_state: true,
+        ..ObservationProfile::default()
+    };
+    let neither = ObservationProfile {
+        cameras: Vec::new(),
+        object_state: false,
+    };
+    let names = |o: &ObservationProfile| -> Vec<String> {
+        [Method::Cgp, Method::DpVt, Method::DpVm]
+            .iter()
+            .map(|m| m.label(o))
+            .collect()
+    };
+    assert_eq!(names(&cameras), ["CGP", "DP-VT", "DP-VM"]);
+    assert_eq!(names(&state), ["CGP-S", "DP-ST", "DP-S"]);
+    assert_eq!(names(&both), ["CGP+S", "DP-VT+S", "DP-VM+S"]);
+    assert_eq!(names(&neither), ["CGP-P", "DP-PT", "DP-P"]);
+    let keys = Method::DpVm.required_keys(&state);
+    assert!(keys.contains(&cgp_data::OBJECT_STATE.to_owned()));
+    assert!(!keys.iter().any(|k| k.ends_with("_image")), "{keys:?}");
+    assert!(!keys.contains(&cgp_data::TACTILE.to_owned()));
+    let keys = Method::Cgp.required_keys(&cameras);
+    assert!(keys.contains(&cgp_data::TACTILE.to_owned()));
+    assert!(!keys.contains(&cgp_data::OBJECT_STATE.to_owned()));
+    assert_eq!(keys.iter().filter(|k| k.ends_with("_image")).count(), 2);
 }

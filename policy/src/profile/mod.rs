@@ -25,8 +25,12 @@ pub const CPU_TOML: &str = include_str!("../../profiles/cpu.toml");
 /// The shipped `quick` profile: a smoke run of the pipeline in minutes (its policies do not
 /// learn the task).
 pub const QUICK_TOML: &str = include_str!("../../profiles/quick.toml");
+/// The built-in `cpu-state` profile: the object-state track (no cameras; the task's object
+/// features, proprioception and, for the visuotactile methods, tactile), sized to train in
+/// well under half an hour on 2 cores.
+pub const CPU_STATE_TOML: &str = include_str!("../../profiles/cpu-state.toml");
 /// The built-in profiles' names.
-pub const BUILTIN_PROFILES: [&str; 3] = ["paper", "cpu", "quick"];
+pub const BUILTIN_PROFILES: [&str; 4] = ["paper", "cpu", "cpu-state", "quick"];
 
 /// A bad profile, named.
 #[derive(Debug, thiserror::Error)]
@@ -59,11 +63,55 @@ pub enum ProfileError {
         reason: String,
     },
     /// No built-in profile of that name.
-    #[error("no built-in profile {0:?} (built-in: paper, cpu)")]
+    #[error("no built-in profile {0:?} (built-in: paper, cpu, cpu-state, quick)")]
     Unknown(String),
     /// Neither a built-in profile nor an existing file.
-    #[error("profile {0:?} is neither a built-in profile (paper, cpu, quick) nor a file")]
+    #[error("profile {0:?} is neither a built-in profile (paper, cpu, cpu-state, quick) nor a file")]
     NotFound(String),
+}
+
+/// What a policy observes besides its proprioception x_t (always) and, for the
+/// visuotactile methods, its tactile stream: the cameras (any subset of
+/// [`cgp_env::observation::CAMERAS`], or none) and the task's object features
+/// (`data/object_state`, diffusion_policy's low-dim object keys). A profile written before
+/// the section existed sees both cameras and no object state, and reads so.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObservationProfile {
+    /// Camera names, in the order the encoder takes them (`agentview`, `wristview`).
+    #[serde(default = "all_cameras")]
+    pub cameras: Vec<String>,
+    /// Whether the policy sees the task's object features.
+    #[serde(default)]
+    pub object_state: bool,
+}
+
+fn all_cameras() -> Vec<String> {
+    cgp_env::observation::CAMERAS
+        .iter()
+        .map(|&c| c.to_owned())
+        .collect()
+}
+
+impl Default for ObservationProfile {
+    fn default() -> Self {
+        Self {
+            cameras: all_cameras(),
+            object_state: false,
+        }
+    }
+}
+
+impl ObservationProfile {
+    /// Whether the policy sees any camera.
+    pub fn uses_cameras(&self) -> bool {
+        !self.cameras.is_empty()
+    }
+
+    /// The dataset keys of the cameras, in order (`agentview_image`, …).
+    pub fn camera_keys(&self) -> Vec<String> {
+        self.cameras.iter().map(|c| cgp_data::camera_key(c)).collect()
+    }
 }
 
 /// Horizons (paper Table of task specs: T = 16, T_o = 2, T_a = 8).
@@ -213,6 +261,9 @@ pub struct Profile {
     pub name: String,
     /// Horizons.
     pub horizon: HorizonProfile,
+    /// What the policy observes (cameras, object state).
+    #[serde(default)]
+    pub observation: ObservationProfile,
     /// Diffusion schedule.
     pub diffusion: DiffusionProfile,
     /// U-Net.
@@ -247,7 +298,7 @@ impl Profile {
         p
     }
 
-    /// A built-in profile: `paper`, `cpu` or `quick`.
+    /// A built-in profile: `paper`, `cpu`, `cpu-state` or `quick`.
     ///
     /// # Errors
     /// [`ProfileError::Unknown`], or a parse/validation error (a bug in the shipped file).
@@ -256,6 +307,7 @@ impl Profile {
             "paper" => Self::from_toml_str(PAPER_TOML, "paper.toml"),
             "cpu" => Self::from_toml_str(CPU_TOML, "cpu.toml"),
             "quick" => Self::from_toml_str(QUICK_TOML, "quick.toml"),
+            "cpu-state" => Self::from_toml_str(CPU_STATE_TOML, "cpu-state.toml"),
             other => Err(ProfileError::Unknown(other.to_owned())),
         }
     }
@@ -388,6 +440,35 @@ mod tests {
             Profile::builtin("gpu"),
             Err(ProfileError::Unknown(_))
         ));
+    }
+
+    #[test]
+    fn the_observation_section_chooses_cameras_and_object_state_and_names_bad_ones() {
+        let state = Profile::builtin("cpu-state").expect("cpu-state");
+        assert!(state.observation.cameras.is_empty() && state.observation.object_state);
+        // a profile without the section sees both cameras and no object state
+        let cpu = Profile::builtin("cpu").expect("cpu");
+        assert_eq!(cpu.observation, ObservationProfile::default());
+        assert_eq!(
+            cpu.observation.camera_keys(),
+            vec!["agentview_image".to_owned(), "wristview_image".to_owned()]
+        );
+        let with = |section: &str| {
+            Profile::from_toml_str(
+                &CPU_TOML.replace("[horizon]", &format!("[observation]\n{section}\n\n[horizon]")),
+                "test.toml",
+            )
+        };
+        let wrist = with("cameras = [\"wristview\"]\nobject_state = true").expect("parses");
+        assert_eq!(wrist.observation.camera_keys(), vec!["wristview_image".to_owned()]);
+        for (bad, named) in [
+            ("cameras = [\"topview\"]", "topview"),
+            ("cameras = [\"agentview\", \"agentview\"]", "twice"),
+            ("object_sate = true", "object_sate"),
+        ] {
+            let err = with(bad).expect_err(bad).to_string();
+            assert!(err.contains(named), "{bad}: {err}");
+        }
     }
 
     #[test]

@@ -71,6 +71,7 @@ impl Profile {
     pub fn validate(&self, source_name: &str) -> Result<(), ProfileError> {
         self.check_horizon()
             .and_then(|()| self.check_unet())
+            .and_then(|()| self.check_observation())
             .and_then(|()| self.check_vision())
             .and_then(|()| self.check_tactile())
             .and_then(|()| self.check_train())
@@ -148,6 +149,25 @@ impl Profile {
                     u.step_embed_dim
                 ),
             );
+        }
+        Ok(())
+    }
+
+    fn check_observation(&self) -> Check {
+        let cameras = &self.observation.cameras;
+        for (i, name) in cameras.iter().enumerate() {
+            if !cgp_env::observation::CAMERAS.contains(&name.as_str()) {
+                return fail(
+                    "observation.cameras",
+                    format!(
+                        "{name:?} is not a camera of the scenes ({})",
+                        cgp_env::observation::CAMERAS.join(", ")
+                    ),
+                );
+            }
+            if cameras[..i].contains(name) {
+                return fail("observation.cameras", format!("{name:?} is listed twice"));
+            }
         }
         Ok(())
     }

@@ -21,6 +21,7 @@ use cgp_data::Dataset;
 
 use super::sampler::{Column, ReplayArray, ReplayData, SamplerError};
 use crate::methods::Method;
+use crate::profile::ObservationProfile;
 use crate::methods::build::{DataSpec, TactileSpec};
 use crate::normalizer::NormalizerError;
 use crate::preprocess::PreprocessError;
@@ -29,7 +30,7 @@ pub use crate::preprocess::{
     ImagePipeline, Normalizers, RawObs, RawTactile, apply, digit_frames, downsample, fit, tensor,
     unapply,
 };
-pub use cgp_data::{STATE, TACTILE, TARGET};
+pub use cgp_data::{OBJECT_STATE, STATE, TACTILE, TARGET};
 
 /// Errors of preparing data, naming the key at fault.
 #[derive(Debug, thiserror::Error)]
@@ -64,21 +65,21 @@ fn shape_err(key: &str, reason: impl Into<String>) -> PrepareError {
     }
 }
 
-/// The camera keys of a dataset: every `*_image` array, sorted.
-pub fn camera_keys(keys: &[String]) -> Vec<String> {
-    keys.iter()
-        .filter(|k| k.ends_with("_image"))
-        .cloned()
-        .collect()
-}
-
-/// Reads the shapes the model of `method` is built for, after checking the dataset has
-/// every key `method` needs.
+/// Reads the shapes the model of `method` observing `observation` is built for, after
+/// checking the dataset has every key they need. The cameras are the profile's (in its
+/// order); the object features are read from `data/object_state` when the profile
+/// observes them.
 ///
 /// # Errors
 /// [`PrepareError`] naming a missing key or an array of the wrong shape.
-pub fn data_spec(dataset: &Dataset, method: Method) -> Result<DataSpec, PrepareError> {
-    dataset.require(method.required_keys())?;
+pub fn data_spec(
+    dataset: &Dataset,
+    method: Method,
+    observation: &ObservationProfile,
+) -> Result<DataSpec, PrepareError> {
+    let required = method.required_keys(observation);
+    let required: Vec<&str> = required.iter().map(String::as_str).collect();
+    dataset.require(&required)?;
     let state = dataset.array_info(STATE)?.shape;
     let target = dataset.array_info(TARGET)?.shape;
     let (&[_, state_dim], &[_, action_dim]) = (state.as_slice(), target.as_slice()) else {
@@ -104,19 +105,20 @@ pub fn data_spec(dataset: &Dataset, method: Method) -> Result<DataSpec, PrepareE
     } else {
         None
     };
-    let cameras = camera_keys(&dataset.keys());
-    let first = cameras
-        .first()
-        .ok_or_else(|| shape_err("*_image", "the dataset has no camera images"))?;
-    let image_size = match dataset.array_info(first)?.shape.as_slice() {
-        &[_, h, w, 3] => [h, w],
-        other => {
-            return Err(shape_err(
-                first,
-                format!("shape {other:?} is not [N, H, W, 3]"),
-            ));
-        }
+    let cameras: Vec<String> = observation.camera_keys();
+    let image_size = match cameras.first() {
+        None => [0, 0],
+        Some(first) => match dataset.array_info(first)?.shape.as_slice() {
+            &[_, h, w, 3] => [h, w],
+            other => {
+                return Err(shape_err(
+                    first,
+                    format!("shape {other:?} is not [N, H, W, 3]"),
+                ));
+            }
+        },
     };
+    let first = cameras.first().map_or("", String::as_str);
     for key in &cameras {
         let shape = dataset.array_info(key)?.shape;
         if shape.get(1..) != Some(&[image_size[0], image_size[1], 3][..]) {
@@ -133,6 +135,19 @@ pub fn data_spec(dataset: &Dataset, method: Method) -> Result<DataSpec, PrepareE
         tactile: if method.uses_tactile() { tactile } else { None },
         cameras,
         image_size,
+        object_state: if observation.object_state {
+            match dataset.array_info(OBJECT_STATE)?.shape.as_slice() {
+                &[_, dim] if dim > 0 => Some(dim),
+                other => {
+                    return Err(shape_err(
+                        OBJECT_STATE,
+                        format!("shape {other:?} is not [N, D] with D > 0"),
+                    ));
+                }
+            }
+        } else {
+            None
+        },
     })
 }
 
@@ -144,6 +159,9 @@ pub fn load(dataset: &Dataset, spec: &DataSpec) -> Result<ReplayData, PrepareErr
     let mut keys: Vec<&str> = vec![STATE, TARGET];
     if spec.tactile.is_some() {
         keys.push(TACTILE);
+    }
+    if spec.object_state.is_some() {
+        keys.push(OBJECT_STATE);
     }
     keys.extend(spec.cameras.iter().map(String::as_str));
     Ok(ReplayData::load(dataset, &keys)?)
@@ -158,7 +176,8 @@ fn f32_column<'a>(data: &'a ReplayData, key: &str) -> Result<(&'a [f32], usize),
 }
 
 impl Normalizers {
-    /// Fits state, target and (for arrays) tactile normalisers on the whole dataset.
+    /// Fits state, target, (for arrays) tactile and (when loaded) object-feature
+    /// normalisers on the whole dataset.
     ///
     /// # Errors
     /// [`PrepareError`] naming a non-finite value.
@@ -172,10 +191,18 @@ impl Normalizers {
             }) => Some(fit(TACTILE, v, *row_shape.last().unwrap_or(&1))?),
             _ => None,
         };
+        let object_state = match data.array(OBJECT_STATE) {
+            Ok(_) => {
+                let (v, d) = f32_column(data, OBJECT_STATE)?;
+                Some(fit(OBJECT_STATE, v, d)?)
+            }
+            Err(_) => None,
+        };
         Ok(Self {
             state: fit(STATE, state, sd)?,
             action: fit(TARGET, target, ad)?,
             tactile,
+            object_state,
             latent: None,
             mapping: None,
         })
@@ -193,6 +220,7 @@ impl Normalizers {
                 STATE => Some(&self.state),
                 TARGET => Some(&self.action),
                 TACTILE => self.tactile.as_ref(),
+                OBJECT_STATE => self.object_state.as_ref(),
                 _ => None,
             };
             if let (Some(norm), Column::F32(v)) = (norm, &mut array.data) {

@@ -190,7 +190,7 @@ fn train_run(
     progress: &mut dyn FnMut(Event<'_>),
 ) -> Result<TrainSummary, TrainError> {
     let dataset = Dataset::open(&options.data).map_err(prepare::PrepareError::from)?;
-    let spec = prepare::data_spec(&dataset, options.method)?;
+    let spec = prepare::data_spec(&dataset, options.method, &options.profile.observation)?;
     let task = dataset
         .attrs()
         .get("task")
@@ -522,7 +522,7 @@ pub fn obs_sampler(run: &RunConfig, spec: &DataSpec) -> SamplerConfig {
         .cameras
         .iter()
         .map(String::as_str)
-        .chain([prepare::STATE, TACTILE])
+        .chain([prepare::STATE, TACTILE, prepare::OBJECT_STATE])
     {
         s = s.with_first_k(key, h.n_obs_steps);
     }
@@ -561,6 +561,19 @@ pub fn raw_obs<'a>(batch: &'a Batch, spec: &DataSpec) -> Result<RawObs<'a>, Trai
             Column::U8(v) => RawTactile::Digit(std::borrow::Cow::Borrowed(v.as_slice())),
         }),
     };
+    let object_state = match (spec.object_state, batch.get(prepare::OBJECT_STATE)) {
+        (None, _) => None,
+        (Some(_), Ok(a)) => match &a.data {
+            Column::F32(v) => Some(std::borrow::Cow::Borrowed(v.as_slice())),
+            Column::U8(_) => {
+                return Err(TrainError::Model {
+                    stage: "diffusion",
+                    reason: format!("{} is not float", prepare::OBJECT_STATE),
+                });
+            }
+        },
+        (Some(_), Err(e)) => return Err(e.into()),
+    };
     Ok(RawObs {
         batch: b,
         frames,
@@ -568,6 +581,7 @@ pub fn raw_obs<'a>(batch: &'a Batch, spec: &DataSpec) -> Result<RawObs<'a>, Trai
         images,
         image_size: spec.image_size,
         tactile,
+        object_state,
     })
 }
 
@@ -777,6 +791,7 @@ pub(crate) fn train_denoiser(
     keep.extend([
         prepare::STATE.to_owned(),
         TACTILE.to_owned(),
+        prepare::OBJECT_STATE.to_owned(),
         traj_key.to_owned(),
     ]);
     let (ends, arrays) = data.into_parts();

@@ -274,6 +274,10 @@ impl TrainedPolicy {
                 Some(TactileSpec::Array { .. }) => Some(unit(cgp_data::TACTILE, 3)?),
                 _ => None,
             },
+            object_state: spec
+                .object_state
+                .map(|dim| unit(cgp_data::OBJECT_STATE, dim))
+                .transpose()?,
             latent,
             mapping,
         };

@@ -32,6 +32,7 @@ impl TrainedPolicy {
         let mut images: Vec<Vec<u8>> = vec![Vec::new(); spec.cameras.len()];
         let mut tactile_f = Vec::new();
         let mut tactile_b = Vec::new();
+        let mut object_state = Vec::new();
         let quat =
             cgp_env::spaces::Layout::state(spec.n_hand).slice_of(cgp_env::spaces::names::EE_QUAT);
         for o in history.window() {
@@ -49,7 +50,21 @@ impl TrainedPolicy {
                 .normalize(&mut x)
                 .map_err(|e| bad(e.to_string()))?;
             state.extend(x.iter().map(|&v| v as f32));
-            if [o.camera.height, o.camera.width] != [h, w] {
+            if let Some(dim) = spec.object_state {
+                let norm = self.norms.object_state.as_ref().ok_or_else(|| {
+                    bad("the policy observes object features and has no normaliser for them".into())
+                })?;
+                if o.object_state.len() != dim {
+                    return Err(bad(format!(
+                        "object_state has {} values, the policy was trained on {dim}",
+                        o.object_state.len()
+                    )));
+                }
+                let mut v = o.object_state.clone();
+                norm.normalize(&mut v).map_err(|e| bad(e.to_string()))?;
+                object_state.extend(v.iter().map(|&v| v as f32));
+            }
+            if !spec.cameras.is_empty() && [o.camera.height, o.camera.width] != [h, w] {
                 return Err(bad(format!(
                     "camera images are {} × {}, the policy was trained on {h} × {w}",
                     o.camera.height, o.camera.width
@@ -94,6 +109,7 @@ impl TrainedPolicy {
             images: images.into_iter().map(Cow::Owned).collect(),
             image_size: spec.image_size,
             tactile,
+            object_state: spec.object_state.map(|_| Cow::Owned(object_state)),
         })
     }
 
