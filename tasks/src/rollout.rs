@@ -1,6 +1,7 @@
 //! Demonstration rollouts: run a task's scripted demonstrator for one episode and record
 //! the (x_t, object state, u_t, images_t, a_t, t) columns that become a dataset episode.
 
+use cgp_env::control::Target;
 use cgp_env::observation::Tactile;
 use serde::Serialize;
 
@@ -43,7 +44,8 @@ pub struct EpisodeRecord {
     pub steps: usize,
     /// x_t, f32, `steps × state_dim`.
     pub state: Vec<f32>,
-    /// a_t as applied (hand clamped to range), f32, `steps × action_dim`.
+    /// a_t as applied (hand clipped to range), f32, `steps × action_dim`: the demonstrator
+    /// stepped `Target::from_action` of exactly these rows.
     pub target: Vec<f32>,
     /// Simulation time of each observation, s.
     pub time_secs: Vec<f64>,
@@ -87,14 +89,19 @@ pub fn rollout_demo(
     };
     while *env.status() == Status::Running {
         record_observation(env, &mut rec, sensors)?;
-        let target = demo.act(env.env(), env.policy_steps());
-        let applied = match env.step(target) {
-            Ok(applied) => applied,
-            Err(TaskError::Sim(_)) => env.env().controller().target().clone(),
+        // The stored row is what runs: the demonstrator's target, clipped to the hand's
+        // ranges and rounded to the dataset's f32, is stepped from that f32 row exactly as
+        // a policy's output is, so replaying the row reproduces the episode bit for bit.
+        let mut target = demo.act(env.env(), env.policy_steps());
+        target.clip_to(env.env().robot());
+        let row: Vec<f32> = target.to_action().iter().map(|&v| v as f32).collect();
+        let action: Vec<f64> = row.iter().map(|&v| f64::from(v)).collect();
+        let stored = Target::from_action(env.env().target_layout(), &action)?;
+        match env.step(stored) {
+            Ok(_) | Err(TaskError::Sim(_)) => {}
             Err(e) => return Err(e),
-        };
-        rec.target
-            .extend(applied.to_action().iter().map(|&v| v as f32));
+        }
+        rec.target.extend(row);
         rec.steps += 1;
     }
     let (success, failure) = match env.status() {
