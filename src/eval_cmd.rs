@@ -217,7 +217,7 @@ fn print_summary(s: &Summary, json: bool) -> anyhow::Result<()> {
     let [lo, hi] = s.success.ci95;
     println!(
         "{} on {}: {} / {} succeeded = {:.1} % (95 % CI {:.1}–{:.1} %){}",
-        s.eval.method,
+        crate::compare::row_key(s.eval.row_name(), s.eval.from_training_demos()),
         s.eval.task,
         s.success.successes,
         s.success.episodes,

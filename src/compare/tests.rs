@@ -207,3 +207,43 @@ fn compare_refuses_unfinished_duplicate_and_foreign_folders_by_name() {
     assert!(err.to_string().contains("no-dataset"), "{err}");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// Sets the report name of a hand-made eval (what its policy saw).
+fn relabel(dir: &Path, label: &str) {
+    let path = dir.join(SUMMARY_JSON);
+    let mut summary: Summary =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("summary")).expect("json");
+    summary.eval.label = label.into();
+    write_json_atomic(&path, &summary).expect("summary");
+}
+
+#[test]
+fn rows_are_named_for_what_the_policy_saw_and_ordered_by_method() {
+    let root = scratch("labels");
+    let dp_s = eval_dir(&root, "box-flip", "dp-vm", 10, &[4, 6], None);
+    relabel(&dp_s, "DP-S");
+    let cgp_s = eval_dir(&root, "box-flip", "cgp", 10, &[5], None);
+    relabel(&cgp_s, "CGP-S");
+    let dp_vm = eval_dir(&root.join("images"), "box-flip", "dp-vm", 10, &[1], None);
+    let c = compare(&[dp_s.clone(), dp_vm, cgp_s], &[]).expect("compares");
+    assert_eq!(c.rows, ["CGP-S", "DP-S", "dp-vm"], "method order, then name");
+    assert_eq!(c.cell("box-flip", "DP-S").expect("cell").method_id, "dp-vm");
+
+    // the learning curve of the DP-S eval: one point per checkpoint, by step
+    let curves = crate::plot_success::read_learning_curves(&[dp_s]).expect("reads");
+    assert_eq!(curves.len(), 1);
+    assert_eq!(curves[0].label, "DP-S");
+    let points: Vec<(u64, u64)> = curves[0]
+        .points
+        .iter()
+        .map(|(s, r)| (*s, r.successes))
+        .collect();
+    assert_eq!(points, [(100, 4), (200, 6)]);
+    let png = root.join("curves.png");
+    let (w, h) = crate::plot_success::plot_learning_curves(&curves, &png).expect("draws");
+    assert!(w > 0 && h > 0 && png.is_file());
+    let err = crate::plot_success::read_learning_curves(&[root.join("none")])
+        .expect_err("no eval")
+        .to_string();
+    assert!(err.contains("none"), "{err}");
+}

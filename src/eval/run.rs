@@ -218,9 +218,11 @@ pub fn run_with(
     }
     let setup = Setup {
         task: prepared.config.task.clone(),
-        camera: CameraConfig {
-            height: prepared.run.data.image_size[0],
-            width: prepared.run.data.image_size[1],
+        // a policy without cameras still gets them rendered (videos, recordings), at the
+        // default size
+        camera: match prepared.run.data.image_size {
+            [height, width] if height > 0 && width > 0 => CameraConfig { height, width },
+            _ => CameraConfig::default(),
         },
         envs_per_worker: prepared.config.envs_per_worker,
         episodes: prepared.config.episodes,
