@@ -159,6 +159,11 @@ def check_lerobot(source, export):
     pairs = [("observation.state", "state"), ("action", "target")]
     if "observation.tactile" in feats:
         pairs.append(("observation.tactile", "tactile"))
+    if "object_state" in list(src["data"].array_keys()):
+        if "observation.environment_state" not in feats:
+            problems.append("data/object_state is not exported as observation.environment_state")
+        else:
+            pairs.append(("observation.environment_state", "object_state"))
     for name, key in pairs:
         want = src[f"data/{key}"][:]
         got = col(name, want.shape[1:]).astype(want.dtype)

@@ -13,11 +13,17 @@ use crate::compare::{self, Comparison};
 #[derive(Debug, Clone, Args)]
 pub struct CompareArgs {
     /// Finished eval folders (`cgp eval --out`, or merged shards), one per task and method.
-    #[arg(long, num_args = 1.., required = true)]
+    #[arg(long, num_args = 1.., required_unless_present = "results")]
     pub evals: Vec<PathBuf>,
-    /// Collected datasets whose demonstrator success rate gives the reference row.
+    /// Collected datasets (or their `cgp info --json` records) whose demonstrator success
+    /// rate gives the reference row.
     #[arg(long, num_args = 1..)]
     pub demos: Vec<PathBuf>,
+    /// A folder of kept records (`results/<track>`): every eval folder under it (one with
+    /// a summary.json) and every `demonstrator.json`, in path order, added to --evals and
+    /// --demos.
+    #[arg(long)]
+    pub results: Option<PathBuf>,
     /// Output folder (comparison.md, .csv, .json, success.png, inference.png).
     #[arg(long, default_value = "out/compare")]
     pub out: PathBuf,
@@ -69,7 +75,13 @@ fn print_table(c: &Comparison) {
 /// # Errors
 /// An unfinished or duplicate eval, a missing run for the timing, or I/O, each named.
 pub fn run(args: &CompareArgs) -> anyhow::Result<ExitCode> {
-    let mut comparison = compare::compare(&args.evals, &args.demos)?;
+    let (mut evals, mut demos) = (args.evals.clone(), args.demos.clone());
+    if let Some(dir) = &args.results {
+        let (e, d) = compare::kept_records(dir)?;
+        evals.extend(e);
+        demos.extend(d);
+    }
+    let mut comparison = compare::compare(&evals, &demos)?;
     if args.inference_repeats > 0 {
         if args.inference_batches.contains(&0) {
             anyhow::bail!("--inference-batches: a batch size must be at least 1");
@@ -80,7 +92,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<ExitCode> {
             device: cgp_policy::backend::device_by_name(&args.device)?,
             threads: crate::threads::resolve(args.threads)?,
         };
-        comparison.inference = Some(measure(&args.evals, &config)?);
+        comparison.inference = Some(measure(&evals, &config)?);
     }
     let written = compare::write(&comparison, &args.out)?;
     if args.json {

@@ -96,6 +96,7 @@ pub fn describe(path: &Path) -> anyhow::Result<Value> {
         "camera": attrs.get("camera"),
         "rates": attrs.get("rates"),
         "task_config": attrs.get("task_config"),
+        "object_state_layout": attrs.get(cgp_data::OBJECT_STATE_LAYOUT_ATTR),
         "collection": attrs.get(COLLECTION_ATTR),
         "bytes_on_disk": size_on_disk(path).with_context(|| format!("sizing {}", path.display()))?,
         "format_version": attrs.get("format_version"),
@@ -149,6 +150,16 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
     println!("  camera {}", show(&d["camera"]));
     println!("  rates {}", show(&d["rates"]));
     println!("  task config {}", show(&d["task_config"]));
+    if let Some(fields) = d["object_state_layout"].as_array() {
+        let names: Vec<String> = fields
+            .iter()
+            .map(|f| {
+                let width = f["end"].as_u64().unwrap_or(0).saturating_sub(f["start"].as_u64().unwrap_or(0));
+                format!("{} ({width})", f["name"].as_str().unwrap_or("?"))
+            })
+            .collect();
+        println!("  object features {}", names.join(", "));
+    }
     println!("  collection {}", show(&d["collection"]));
     println!(
         "  {:.1} MB on disk",

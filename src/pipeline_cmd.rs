@@ -305,6 +305,7 @@ pub fn run(args: &PipelineArgs) -> anyhow::Result<ExitCode> {
         crate::compare_cmd::run(&CompareArgs {
             evals: spec.methods.iter().map(|m| evals.join(m)).collect(),
             demos: vec![data.clone()],
+            results: None,
             out: compare_out.clone(),
             inference_repeats: spec.inference_repeats,
             inference_batches: vec![8],

@@ -226,14 +226,29 @@ pub fn eval_cell(dir: &Path) -> anyhow::Result<(Cell, GroundingRow)> {
     Ok((cell, row))
 }
 
-/// The demonstrator's cell from a collected dataset's report.
+/// The demonstrator's cell from a collected dataset's report (the dataset, or its `cgp info
+/// --json` record).
 ///
 /// # Errors
 /// A dataset that does not open, or one without a collection report.
 pub fn demonstrator_cell(path: &Path) -> anyhow::Result<Cell> {
-    let data = cgp_data::Dataset::open(path)
-        .with_context(|| format!("--demos {}: not a dataset", path.display()))?;
-    let attrs = data.attrs();
+    // a dataset, or the record of one (`cgp info --data D --json`, which results/ keeps
+    // in place of the dataset itself)
+    let attrs = if path.is_file() {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("--demos {}: unreadable", path.display()))?;
+        serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(&text).with_context(|| {
+            format!(
+                "--demos {}: neither a dataset nor `cgp info --json` output",
+                path.display()
+            )
+        })?
+    } else {
+        cgp_data::Dataset::open(path)
+            .with_context(|| format!("--demos {}: not a dataset", path.display()))?
+            .attrs()
+            .clone()
+    };
     let task = attrs
         .get("task")
         .and_then(|t| t.as_str())
@@ -270,6 +285,43 @@ pub fn demonstrator_cell(path: &Path) -> anyhow::Result<Cell> {
         provenance: None,
         source: path.display().to_string(),
     })
+}
+
+/// The name of a demonstrator record kept under `results/` (`cgp info --json` of the
+/// dataset the runs trained on).
+pub const DEMONSTRATOR_RECORD: &str = "demonstrator.json";
+
+/// The kept records under `dir`: every folder holding a `summary.json` (an eval) and
+/// every [`DEMONSTRATOR_RECORD`], each list in path order.
+///
+/// # Errors
+/// An unreadable folder, or a folder with neither, named.
+pub fn kept_records(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<PathBuf>)> {
+    fn walk(dir: &Path, evals: &mut Vec<PathBuf>, demos: &mut Vec<PathBuf>) -> anyhow::Result<()> {
+        let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
+            .with_context(|| format!("--results {}: unreadable", dir.display()))?
+            .map(|e| e.map(|e| e.path()))
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("--results {}: unreadable", dir.display()))?;
+        entries.sort();
+        if entries.iter().any(|p| p.file_name() == Some(SUMMARY_JSON.as_ref())) {
+            evals.push(dir.to_owned());
+        }
+        for p in entries {
+            if p.is_dir() {
+                walk(&p, evals, demos)?;
+            } else if p.file_name() == Some(DEMONSTRATOR_RECORD.as_ref()) {
+                demos.push(p);
+            }
+        }
+        Ok(())
+    }
+    let (mut evals, mut demos) = (Vec::new(), Vec::new());
+    walk(dir, &mut evals, &mut demos)?;
+    if evals.is_empty() {
+        bail!("--results {}: no eval folder (summary.json) under it", dir.display());
+    }
+    Ok((evals, demos))
 }
 
 /// Builds the comparison of eval folders `evals` and demonstrator datasets `demos`.

@@ -16,6 +16,12 @@ pub fn row_label(row: &str) -> String {
         "cgp" => "Contact-Grounded Policy (cgp)".to_owned(),
         "dp-vt" => "Visuotactile DP (dp-vt)".to_owned(),
         "dp-vm" => "Visuomotor DP (dp-vm)".to_owned(),
+        "CGP" => "Contact-Grounded Policy (CGP)".to_owned(),
+        "DP-VT" => "Visuotactile DP (DP-VT)".to_owned(),
+        "DP-VM" => "Visuomotor DP (DP-VM)".to_owned(),
+        "CGP-S" => "Contact-Grounded Policy, object state (CGP-S)".to_owned(),
+        "DP-ST" => "DP, object state + touch (DP-ST)".to_owned(),
+        "DP-S" => "DP, object state (DP-S)".to_owned(),
         DEMONSTRATOR => "Scripted demonstrator (reference)".to_owned(),
         other => other.to_owned(),
     }
