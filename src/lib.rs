@@ -24,6 +24,7 @@ pub mod pipeline;
 pub mod pipeline_cmd;
 pub mod plot;
 pub mod plot_cmd;
+pub mod plot_fit;
 pub mod plot_success;
 pub mod pool;
 pub mod provenance;

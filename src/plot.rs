@@ -1,4 +1,5 @@
-//! PNG loss curves of a training run: one panel per stage (`loss_<stage>.jsonl`, in the
+//! PNG loss curves of a training run (and, below them, the fit panels of
+//! [`crate::plot_fit`] for a stage that logged its fit): one panel per stage (`loss_<stage>.jsonl`, in the
 //! order the stages ran), the loss of every step in a light line, its centred moving
 //! mean over [`SMOOTH_STEPS`] steps in a dark one, and the validation loss (held-out
 //! episodes, where the log has it) in orange with a marker per measurement, on a log
@@ -155,14 +156,23 @@ pub fn plot_curves(
     if !register_font() {
         return Err(err("the embedded font does not load".into()));
     }
-    let (w, h) = (WIDTH_PX, PANEL_HEIGHT_PX * curves.len().max(1) as u32);
+    // one panel per stage, then one per stage that logged its fit
+    let fits: Vec<&StageCurve> = curves
+        .iter()
+        .filter(|c| crate::plot_fit::has_fit(c))
+        .collect();
+    let panels_n = curves.len().max(1) + fits.len();
+    let (w, h) = (WIDTH_PX, PANEL_HEIGHT_PX * panels_n as u32);
     let mut buf = vec![0u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-        let panels = root.split_evenly((curves.len().max(1), 1));
+        let panels = root.split_evenly((panels_n, 1));
         for (area, curve) in panels.iter().zip(curves) {
             draw_stage(area, curve, title).map_err(&err)?;
+        }
+        for (area, curve) in panels.iter().skip(curves.len()).zip(&fits) {
+            crate::plot_fit::draw_fit(area, curve, title).map_err(&err)?;
         }
         root.present().map_err(|e| err(e.to_string()))?;
     }
