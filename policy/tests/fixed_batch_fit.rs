@@ -110,7 +110,7 @@ fn fit(method: Method) {
             eprintln!(
                 "{} step {step}: loss {:.5}",
                 method.name(),
-                loss.clone().into_scalar()
+                loss.clone().into_scalar::<f32>()
             );
         }
         let grads = GradientsParams::from_grads(loss.backward(), &net);
@@ -134,7 +134,7 @@ fn fit(method: Method) {
                     &mut eval_noise,
                 )
                 .expect("loss")
-                .into_scalar()
+                .into_scalar::<f32>()
             })
             .sum::<f32>()
             / 8.0;
