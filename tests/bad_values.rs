@@ -270,7 +270,7 @@ fn bad_arguments_of_every_subcommand_are_named_without_a_panic() {
                 "--profile",
                 "bogus",
             ],
-            &["bogus", "paper, cpu, quick"],
+            &["bogus", "paper, cpu, cpu-state, quick"],
         ),
         row(
             &[

@@ -729,27 +729,29 @@ fn from_demos_starts_from_the_training_episodes_and_is_reported_apart() {
         .filter(|(_, v)| !**v)
         .map(|(s, _)| *s)
         .collect();
-    assert_eq!(training.len(), 1, "two demos: one trains, one validates");
+    assert!(!training.is_empty(), "the run trained on no demo");
     // every training demo, on each of two checkpoints, from the demo's own seed
     let starts = dir.join("train-starts");
     let (ok, text) = eval(&r.dp_vt, &starts, &["--from-demos", "--last", "2"]);
     assert!(ok, "{text}");
     let recs = records(&starts);
-    assert_eq!(
-        recs.iter().map(|r| r.seed).collect::<Vec<_>>(),
-        [training[0], training[0]]
-    );
-    // the same with an explicit count
+    let twice: Vec<u64> = training.iter().chain(&training).copied().collect();
+    assert_eq!(recs.iter().map(|r| r.seed).collect::<Vec<_>>(), twice);
+    // the first N with an explicit count: the same episodes as the first N of all
     let one = dir.join("one");
     let (ok, text) = eval(&r.dp_vt, &one, &["--from-demos", "1", "--last", "2"]);
     assert!(ok, "{text}");
+    let ones = records(&one);
     assert_eq!(
-        read(&one.join("episodes.jsonl")),
-        read(&starts.join("episodes.jsonl"))
+        ones.iter().map(|r| r.seed).collect::<Vec<_>>(),
+        [training[0], training[0]]
     );
+    assert_eq!(ones[0].success, recs[0].success, "the same episode");
     // more than the run trained on, zero, and --episodes beside it are refused by name
+    let too_many = (training.len() + 1).to_string();
+    let too_many_flag = format!("--from-demos {too_many}");
     for (extra, needle) in [
-        (&["--from-demos", "2"][..], "--from-demos 2"),
+        (&["--from-demos", too_many.as_str()][..], too_many_flag.as_str()),
         (&["--from-demos", "0"][..], "--from-demos"),
         (&["--from-demos", "--episodes", "3"][..], "--episodes"),
     ] {
