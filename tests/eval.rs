@@ -759,11 +759,12 @@ fn from_demos_starts_from_the_training_episodes_and_is_reported_apart() {
         assert!(!ok && text.contains(needle), "{extra:?}: {text}");
         assert!(!text.contains("panicked"), "{text}");
     }
-    // a held-out eval does not resume into it
+    // a held-out eval (of as many episodes) does not resume into it
+    let n = training.len().to_string();
     let (ok, text) = eval(
         &r.dp_vt,
         &starts,
-        &["--last", "2", "--episodes", "1", "--resume"],
+        &["--last", "2", "--episodes", n.as_str(), "--resume"],
     );
     assert!(!ok && text.contains("demo_seeds"), "{text}");
     // compare gives it a row of its own beside the held-out one
@@ -786,7 +787,7 @@ fn from_demos_starts_from_the_training_episodes_and_is_reported_apart() {
         serde_json::from_slice(&read(&table.join("comparison.json"))).expect("json");
     assert_eq!(
         c["rows"],
-        serde_json::json!(["dp-vt", "dp-vt (training starts)"])
+        serde_json::json!(["DP-VT", "DP-VT (training starts)"])
     );
     let md = String::from_utf8(read(&table.join("comparison.md"))).expect("utf-8");
     assert!(md.contains("from its training demos"), "{md}");
