@@ -154,7 +154,10 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
         let names: Vec<String> = fields
             .iter()
             .map(|f| {
-                let width = f["end"].as_u64().unwrap_or(0).saturating_sub(f["start"].as_u64().unwrap_or(0));
+                let width = f["end"]
+                    .as_u64()
+                    .unwrap_or(0)
+                    .saturating_sub(f["start"].as_u64().unwrap_or(0));
                 format!("{} ({width})", f["name"].as_str().unwrap_or("?"))
             })
             .collect();

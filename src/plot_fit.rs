@@ -101,11 +101,17 @@ pub fn draw_fit<DB: DrawingBackend>(
             .label(format!("loss at t = {t}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
     }
-    let series: [(&str, RGBColor, fn(&cgp_policy::train::log::FitRecord) -> f64); 3] = [
+    let series: [(
+        &str,
+        RGBColor,
+        fn(&cgp_policy::train::log::FitRecord) -> f64,
+    ); 3] = [
         ("DDIM sample: mean |sample - data|", RED, |f| f.sample_error),
-        ("sample's step-to-step change", RGBColor(255, 127, 14), |f| {
-            f.sample_change
-        }),
+        (
+            "sample's step-to-step change",
+            RGBColor(255, 127, 14),
+            |f| f.sample_change,
+        ),
         ("data's step-to-step change", BLACK, |f| f.data_change),
     ];
     for (name, colour, value) in series {

@@ -119,7 +119,9 @@ fn draw_task<DB: DrawingBackend>(
     task: &str,
     curves: &[&LearningCurve],
 ) -> Result<(), String> {
-    let steps = curves.iter().flat_map(|c| c.points.iter().map(|p| p.0 as f64));
+    let steps = curves
+        .iter()
+        .flat_map(|c| c.points.iter().map(|p| p.0 as f64));
     let x0 = steps.clone().fold(f64::INFINITY, f64::min);
     let x1 = steps.fold(f64::NEG_INFINITY, f64::max);
     let (x0, x1) = if x0.is_finite() && x1 > x0 {

@@ -751,7 +751,10 @@ fn from_demos_starts_from_the_training_episodes_and_is_reported_apart() {
     let too_many = (training.len() + 1).to_string();
     let too_many_flag = format!("--from-demos {too_many}");
     for (extra, needle) in [
-        (&["--from-demos", too_many.as_str()][..], too_many_flag.as_str()),
+        (
+            &["--from-demos", too_many.as_str()][..],
+            too_many_flag.as_str(),
+        ),
         (&["--from-demos", "0"][..], "--from-demos"),
         (&["--from-demos", "--episodes", "3"][..], "--episodes"),
     ] {

@@ -60,7 +60,11 @@ fn the_kept_records_regenerate_the_committed_tables_byte_for_byte() {
         }
         let md = std::fs::read_to_string(out.join("comparison.md")).expect("md");
         let table = first_table(&md);
-        assert!(!table.is_empty(), "{}: no table in comparison.md", track.display());
+        assert!(
+            !table.is_empty(),
+            "{}: no table in comparison.md",
+            track.display()
+        );
         assert!(
             readme.contains(&table),
             "{}: the README does not quote the regenerated table:\n{table}",

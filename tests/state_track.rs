@@ -70,7 +70,10 @@ fn every_method_trains_on_object_features_and_sees_them_live_as_in_training() {
     let dir = common::scratch("state_track", "runs");
     let profile = state_profile(&dir);
     let data = Dataset::open(dataset()).expect("opens");
-    let width = data.array_info(cgp_data::OBJECT_STATE).expect("stored").shape[1];
+    let width = data
+        .array_info(cgp_data::OBJECT_STATE)
+        .expect("stored")
+        .shape[1];
     let device = cgp_policy::backend::default_device();
     for method in ["dp-vm", "dp-vt", "cgp"] {
         let run = dir.join(method);
@@ -103,8 +106,7 @@ fn every_method_trains_on_object_features_and_sees_them_live_as_in_training() {
         let replay = norms
             .normalized(prepare::load(&data, &spec).expect("loads"))
             .expect("normalised");
-        let Column::F32(stored) = &replay.array(cgp_data::OBJECT_STATE).expect("key").data
-        else {
+        let Column::F32(stored) = &replay.array(cgp_data::OBJECT_STATE).expect("key").data else {
             panic!("object_state is not float");
         };
         let live_history = history(&data, 3, true);
@@ -113,7 +115,10 @@ fn every_method_trains_on_object_features_and_sees_them_live_as_in_training() {
         let live = raw.object_state.as_deref().expect("object features");
         let want = &stored[3 * width..5 * width];
         for (i, (a, b)) in live.iter().zip(want).enumerate() {
-            assert!((a - b).abs() <= 1e-6, "{method}: feature {i}: live {a}, training {b}");
+            assert!(
+                (a - b).abs() <= 1e-6,
+                "{method}: feature {i}: live {a}, training {b}"
+            );
         }
         assert_eq!(live.len(), want.len());
 

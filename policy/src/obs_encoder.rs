@@ -47,7 +47,9 @@ pub enum ObsEncoderError {
         dim: usize,
     },
     /// Object features given to an encoder without them.
-    #[error("observation encoder: object features given, but the encoder takes none (object_dim = 0)")]
+    #[error(
+        "observation encoder: object features given, but the encoder takes none (object_dim = 0)"
+    )]
     UnexpectedObjectState,
     /// An object-state encoder without object features.
     #[error(

@@ -237,12 +237,14 @@ pub fn demonstrator_cell(path: &Path) -> anyhow::Result<Cell> {
     let attrs = if path.is_file() {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("--demos {}: unreadable", path.display()))?;
-        serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(&text).with_context(|| {
-            format!(
-                "--demos {}: neither a dataset nor `cgp info --json` output",
-                path.display()
-            )
-        })?
+        serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(&text).with_context(
+            || {
+                format!(
+                    "--demos {}: neither a dataset nor `cgp info --json` output",
+                    path.display()
+                )
+            },
+        )?
     } else {
         cgp_data::Dataset::open(path)
             .with_context(|| format!("--demos {}: not a dataset", path.display()))?
@@ -304,7 +306,10 @@ pub fn kept_records(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<PathBuf>)> 
             .collect::<Result<_, _>>()
             .with_context(|| format!("--results {}: unreadable", dir.display()))?;
         entries.sort();
-        if entries.iter().any(|p| p.file_name() == Some(SUMMARY_JSON.as_ref())) {
+        if entries
+            .iter()
+            .any(|p| p.file_name() == Some(SUMMARY_JSON.as_ref()))
+        {
             evals.push(dir.to_owned());
         }
         for p in entries {
@@ -319,7 +324,10 @@ pub fn kept_records(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<PathBuf>)> 
     let (mut evals, mut demos) = (Vec::new(), Vec::new());
     walk(dir, &mut evals, &mut demos)?;
     if evals.is_empty() {
-        bail!("--results {}: no eval folder (summary.json) under it", dir.display());
+        bail!(
+            "--results {}: no eval folder (summary.json) under it",
+            dir.display()
+        );
     }
     Ok((evals, demos))
 }

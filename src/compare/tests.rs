@@ -226,7 +226,11 @@ fn rows_are_named_for_what_the_policy_saw_and_ordered_by_method() {
     relabel(&cgp_s, "CGP-S");
     let dp_vm = eval_dir(&root.join("images"), "box-flip", "dp-vm", 10, &[1], None);
     let c = compare(&[dp_s.clone(), dp_vm, cgp_s], &[]).expect("compares");
-    assert_eq!(c.rows, ["CGP-S", "DP-S", "dp-vm"], "method order, then name");
+    assert_eq!(
+        c.rows,
+        ["CGP-S", "DP-S", "dp-vm"],
+        "method order, then name"
+    );
     assert_eq!(c.cell("box-flip", "DP-S").expect("cell").method_id, "dp-vm");
 
     // the learning curve of the DP-S eval: one point per checkpoint, by step

@@ -25,13 +25,25 @@ fn every_task_has_finite_seeded_object_features_that_move_over_a_demo() {
         assert_eq!(a.len(), layout.dim(), "{task}: width != layout");
         assert!(a.iter().all(|v| v.is_finite()), "{task}: {a:?}");
         env.reset(episode_seed(0, 0)).expect("reset");
-        assert_eq!(features(&env), a, "{task}: the same seed gave other features");
+        assert_eq!(
+            features(&env),
+            a,
+            "{task}: the same seed gave other features"
+        );
         env.reset(episode_seed(0, 1)).expect("reset");
-        assert_ne!(features(&env), a, "{task}: two seeds gave the same features");
+        assert_ne!(
+            features(&env),
+            a,
+            "{task}: two seeds gave the same features"
+        );
 
         let rec = rollout_demo(&mut env, episode_seed(0, 2), false).expect("demo");
         let dim = layout.dim();
-        assert_eq!(rec.object_state.len(), rec.steps * dim, "{task}: recorded width");
+        assert_eq!(
+            rec.object_state.len(),
+            rec.steps * dim,
+            "{task}: recorded width"
+        );
         let first = &rec.object_state[..dim];
         let last = &rec.object_state[(rec.steps - 1) * dim..];
         let moved = first

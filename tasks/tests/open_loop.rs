@@ -12,11 +12,7 @@ use cgp_tasks::{Status, TaskEnv, TaskEnvOptions, TaskError, episode_seed, task_n
 
 /// Replays `targets` (`steps × action_dim`, f32 as stored) from the reset of `seed`,
 /// returning the outcome and the states x_t seen before each step (f32, as stored).
-fn replay(
-    env: &mut TaskEnv,
-    seed: u64,
-    targets: &[f32],
-) -> Result<(Status, Vec<f32>), TaskError> {
+fn replay(env: &mut TaskEnv, seed: u64, targets: &[f32]) -> Result<(Status, Vec<f32>), TaskError> {
     env.reset(seed)?;
     let layout = env.env().target_layout().clone();
     let dim = layout.dim();

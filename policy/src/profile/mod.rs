@@ -66,7 +66,9 @@ pub enum ProfileError {
     #[error("no built-in profile {0:?} (built-in: paper, cpu, cpu-state, quick)")]
     Unknown(String),
     /// Neither a built-in profile nor an existing file.
-    #[error("profile {0:?} is neither a built-in profile (paper, cpu, cpu-state, quick) nor a file")]
+    #[error(
+        "profile {0:?} is neither a built-in profile (paper, cpu, cpu-state, quick) nor a file"
+    )]
     NotFound(String),
 }
 
@@ -110,7 +112,10 @@ impl ObservationProfile {
 
     /// The dataset keys of the cameras, in order (`agentview_image`, …).
     pub fn camera_keys(&self) -> Vec<String> {
-        self.cameras.iter().map(|c| cgp_data::camera_key(c)).collect()
+        self.cameras
+            .iter()
+            .map(|c| cgp_data::camera_key(c))
+            .collect()
     }
 }
 
@@ -455,12 +460,18 @@ mod tests {
         );
         let with = |section: &str| {
             Profile::from_toml_str(
-                &CPU_TOML.replace("[horizon]", &format!("[observation]\n{section}\n\n[horizon]")),
+                &CPU_TOML.replace(
+                    "[horizon]",
+                    &format!("[observation]\n{section}\n\n[horizon]"),
+                ),
                 "test.toml",
             )
         };
         let wrist = with("cameras = [\"wristview\"]\nobject_state = true").expect("parses");
-        assert_eq!(wrist.observation.camera_keys(), vec!["wristview_image".to_owned()]);
+        assert_eq!(
+            wrist.observation.camera_keys(),
+            vec!["wristview_image".to_owned()]
+        );
         for (bad, named) in [
             ("cameras = [\"topview\"]", "topview"),
             ("cameras = [\"agentview\", \"agentview\"]", "twice"),

@@ -21,10 +21,10 @@ use cgp_data::Dataset;
 
 use super::sampler::{Column, ReplayArray, ReplayData, SamplerError};
 use crate::methods::Method;
-use crate::profile::ObservationProfile;
 use crate::methods::build::{DataSpec, TactileSpec};
 use crate::normalizer::NormalizerError;
 use crate::preprocess::PreprocessError;
+use crate::profile::ObservationProfile;
 
 pub use crate::preprocess::{
     ImagePipeline, Normalizers, RawObs, RawTactile, apply, digit_frames, downsample, fit, tensor,

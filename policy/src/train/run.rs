@@ -518,12 +518,11 @@ pub fn obs_sampler(run: &RunConfig, spec: &DataSpec) -> SamplerConfig {
         batch_size: t.batch_size,
         ..SamplerConfig::diffusion_policy(h.horizon, h.n_obs_steps, h.n_action_steps)
     };
-    for key in spec
-        .cameras
-        .iter()
-        .map(String::as_str)
-        .chain([prepare::STATE, TACTILE, prepare::OBJECT_STATE])
-    {
+    for key in spec.cameras.iter().map(String::as_str).chain([
+        prepare::STATE,
+        TACTILE,
+        prepare::OBJECT_STATE,
+    ]) {
         s = s.with_first_k(key, h.n_obs_steps);
     }
     s

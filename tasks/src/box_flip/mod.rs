@@ -26,8 +26,8 @@ use crate::demonstrator::Demonstrator;
 use crate::objects::{FreeBody, body_pos, body_rotation, subtree, touching};
 use crate::robot_init::{RobotInit, randomize_robot};
 use crate::seeding::TaskRng;
-use cgp_env::spaces::Layout;
 use crate::task::{Failure, Task, TaskError, TaskSpec};
+use cgp_env::spaces::Layout;
 
 pub use config::{BoxFlipConfig, RobotInitConfig};
 pub use demo::{BoxFlipDemo, FlipPlan};
@@ -339,7 +339,9 @@ impl Task for BoxFlip {
             return vec![0.0; self.object_state_layout().dim()];
         };
         let p = b.flip_box.pos(env.sim());
-        let u = body_rotation(env.sim(), b.flip_box.body).column(2).into_owned();
+        let u = body_rotation(env.sim(), b.flip_box.body)
+            .column(2)
+            .into_owned();
         let tilt_rad = u.z.abs().clamp(0.0, 1.0).acos();
         vec![
             p.x,

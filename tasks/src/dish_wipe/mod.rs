@@ -23,8 +23,8 @@ use crate::demonstrator::Demonstrator;
 use crate::objects::{FreeBody, body_pos, subtree};
 use crate::robot_init::{RobotInit, randomize_robot};
 use crate::seeding::TaskRng;
-use cgp_env::spaces::Layout as FeatureLayout;
 use crate::task::{Failure, Task, TaskError, TaskSpec};
+use cgp_env::spaces::Layout as FeatureLayout;
 use parts::{Dirt, Sponge};
 
 /// The registered `dish-wipe` task.

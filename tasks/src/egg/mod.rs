@@ -26,8 +26,8 @@ use crate::demonstrator::Demonstrator;
 use crate::objects::subtree;
 use crate::robot_init::randomize_robot;
 use crate::seeding::TaskRng;
-use cgp_env::spaces::Layout;
 use crate::task::{Failure, Task, TaskError, TaskSpec};
+use cgp_env::spaces::Layout;
 
 /// Equatorial radius of the egg, m (the object file's `B_M`): its centre rests this far
 /// above the table top.

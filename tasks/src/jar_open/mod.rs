@@ -37,8 +37,8 @@ use crate::demonstrator::Demonstrator;
 use crate::objects::{body_pos, subtree};
 use crate::robot_init::randomize_robot;
 use crate::seeding::TaskRng;
-use cgp_env::spaces::Layout;
 use crate::task::{Failure, Task, TaskError, TaskSpec};
+use cgp_env::spaces::Layout;
 
 /// The `jar-open` task's registry entry.
 pub static JAR_OPEN: TaskSpec = TaskSpec {
