@@ -38,6 +38,11 @@ pub struct EvalArgs {
     #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "all",
           conflicts_with = "episodes", value_parser = parse_demo_count)]
     pub from_demos: Option<DemoCount>,
+    /// With --from-demos: roll each training start out K times, each with its own noise
+    /// seed (draw 0 is the single rollout's), e.g. the memorisation rung: one demo, 10 draws.
+    #[arg(long, value_name = "K", default_value_t = 1, requires = "from_demos",
+          value_parser = clap::value_parser!(u64).range(1..))]
+    pub noise_draws: u64,
     /// Worker threads stepping the environments (default: the number of cores).
     #[arg(long)]
     pub workers: Option<usize>,
@@ -297,7 +302,11 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         episodes: args.episodes,
         starts: match args.from_demos {
             None => Starts::HeldOut,
-            Some(DemoCount(count)) => Starts::TrainingDemos { count },
+            Some(DemoCount(count)) => Starts::TrainingDemos {
+                count,
+                noise_draws: usize::try_from(args.noise_draws)
+                    .context("--noise-draws does not fit this machine's usize")?,
+            },
         },
         seed: args.seed,
         shard,

@@ -232,6 +232,7 @@ pub fn run(args: &PipelineArgs) -> anyhow::Result<ExitCode> {
         task: spec.task.clone(),
         episodes,
         from_demos: None,
+        noise_draws: 1,
         workers: args.threads,
         envs_per_worker: 2,
         threads: args.threads,

@@ -747,6 +747,30 @@ fn from_demos_starts_from_the_training_episodes_and_is_reported_apart() {
         [training[0], training[0]]
     );
     assert_eq!(ones[0].success, recs[0].success, "the same episode");
+    // K noise draws of one start: draw 0 is the single rollout, the others plan other noise
+    let draws = dir.join("draws");
+    let (ok, text) = eval(
+        &r.dp_vt,
+        &draws,
+        &["--from-demos", "1", "--noise-draws", "3", "--last", "1"],
+    );
+    assert!(ok, "{text}");
+    let d = records(&draws);
+    assert_eq!(
+        d.iter().map(|r| r.seed).collect::<Vec<_>>(),
+        [training[0]; 3]
+    );
+    assert_eq!(
+        d.iter().map(|r| r.noise_draw).collect::<Vec<_>>(),
+        [0, 1, 2]
+    );
+    let same = |a: &EvalRecord, b: &EvalRecord| {
+        (a.success, a.steps, &a.task_metrics) == (b.success, b.steps, &b.task_metrics)
+    };
+    assert!(same(&d[0], &ones[1]), "draw 0 is the rollout without draws");
+    for k in [1, 2] {
+        assert!(!same(&d[k], &d[0]), "draw {k} planned draw 0's noise");
+    }
     // more than the run trained on, zero, and --episodes beside it are refused by name
     let too_many = (training.len() + 1).to_string();
     let too_many_flag = format!("--from-demos {too_many}");
@@ -757,6 +781,8 @@ fn from_demos_starts_from_the_training_episodes_and_is_reported_apart() {
         ),
         (&["--from-demos", "0"][..], "--from-demos"),
         (&["--from-demos", "--episodes", "3"][..], "--episodes"),
+        (&["--from-demos", "--noise-draws", "0"][..], "--noise-draws"),
+        (&["--noise-draws", "2"][..], "--from-demos"),
     ] {
         let (ok, text) = eval(&r.dp_vt, &dir.join("refused"), extra);
         assert!(!ok && text.contains(needle), "{extra:?}: {text}");

@@ -45,6 +45,7 @@ fn eval_dir(
             episodes,
             seed: 0,
             demo_seeds: Vec::new(),
+            noise_draws: 1,
             protocol: Protocol {
                 policy_hz: 5.0,
                 horizon: 16,
@@ -66,6 +67,7 @@ fn eval_dir(
                 checkpoint: ckpt.name.clone(),
                 episode: i as u64,
                 seed: i as u64,
+                noise_draw: 0,
                 success,
                 failure: (!success).then(|| FailureRecord {
                     kind: if i % 2 == 0 { "toppled" } else { "timeout" }.into(),

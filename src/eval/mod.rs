@@ -9,7 +9,8 @@
 //! **Starts.** Those are held-out starts, the measure of a policy. [`Starts::TrainingDemos`]
 //! instead runs episode i from the seed of the dataset's i-th *training* episode (the
 //! validation episodes left out), like diffusion_policy's `n_train` rollouts: it tells
-//! fitting from generalisation. Such an eval names its seeds in its identity
+//! fitting from generalisation; `noise_draws` rolls each start out that many times, each
+//! with its own noise seed ([`plan_noise_seed`]: the memorisation rung). Such an eval names its seeds in its identity
 //! ([`record::EvalIdentity::demo_seeds`]), so it is never resumed, merged or compared as a
 //! held-out one.
 //!
@@ -79,10 +80,13 @@ pub enum Starts {
     /// Held-out seeds, never a collection seed (the measure of a policy).
     #[default]
     HeldOut,
-    /// The seeds of the run's training episodes, the first `count` of them (`None`: all).
+    /// The seeds of the run's training episodes, the first `count` of them (`None`: all),
+    /// each rolled out `noise_draws` times with as many noise seeds ([`plan_noise_seed`]).
     TrainingDemos {
         /// How many (`None`: every training episode).
         count: Option<usize>,
+        /// Rollouts per start, each with its own noise seed (at least 1).
+        noise_draws: usize,
     },
 }
 
@@ -129,6 +133,8 @@ pub(crate) struct Setup {
     seed: u64,
     /// Episode i's seed when the starts are training demos (empty: held out).
     demo_seeds: Vec<u64>,
+    /// Rollouts per start (episode i is draw i mod this).
+    noise_draws: usize,
     n_obs_steps: usize,
     n_hand: usize,
     record: usize,
@@ -359,7 +365,10 @@ pub fn prepare(mut config: EvalConfig) -> anyhow::Result<Prepared> {
         .unwrap_or(0);
     let demo_seeds = match config.starts {
         Starts::HeldOut => Vec::new(),
-        Starts::TrainingDemos { count } => {
+        Starts::TrainingDemos { count, noise_draws } => {
+            if noise_draws == 0 {
+                bail!("--noise-draws 0: each training start needs at least 1 rollout");
+            }
             let seeds = training_seeds(&run, origin.as_ref(), &config.run_dir)?;
             let n = count.unwrap_or(seeds.len());
             if n == 0 || n > seeds.len() {
@@ -369,9 +378,16 @@ pub fn prepare(mut config: EvalConfig) -> anyhow::Result<Prepared> {
                     seeds.len()
                 );
             }
-            config.episodes = n;
-            seeds[..n].to_vec()
+            config.episodes = n * noise_draws;
+            seeds[..n]
+                .iter()
+                .flat_map(|&s| std::iter::repeat_n(s, noise_draws))
+                .collect()
         }
+    };
+    let noise_draws = match config.starts {
+        Starts::HeldOut => 1,
+        Starts::TrainingDemos { noise_draws, .. } => noise_draws,
     };
     if let Some(o) = origin.as_ref().filter(|_| demo_seeds.is_empty()) {
         let trained: std::collections::HashSet<u64> = o.episode_seeds.iter().copied().collect();
@@ -405,6 +421,7 @@ pub fn prepare(mut config: EvalConfig) -> anyhow::Result<Prepared> {
         episodes: config.episodes,
         seed,
         demo_seeds,
+        noise_draws,
         protocol: Protocol {
             policy_hz: (robot_spec(spec.robot)?.default_control)().policy_hz,
             horizon: h.horizon,
@@ -428,6 +445,17 @@ pub fn prepare(mut config: EvalConfig) -> anyhow::Result<Prepared> {
         checkpoint_dirs,
         jobs,
     })
+}
+
+/// The noise seed of the plans of an episode from `start_seed`, its `draw`-th rollout from
+/// that start: draw 0 plans from the start seed itself (as every held-out episode does), so
+/// one draw per start gives the records of an eval without draws.
+pub(crate) fn plan_noise_seed(start_seed: u64, draw: u64) -> u64 {
+    if draw == 0 {
+        start_seed
+    } else {
+        cgp_policy::rng::derive_seed(start_seed, draw)
+    }
 }
 
 /// Episode `i`'s seed: the i-th training demo's when `demo_seeds` is given, else the

@@ -132,6 +132,10 @@ pub struct EvalIdentity {
     /// training episode's. Empty (and absent from the file) for held-out starts.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub demo_seeds: Vec<u64>,
+    /// Rollouts per training start, each with its own noise seed: episode i is draw
+    /// i mod `noise_draws` of its start. 1 (and absent from the file) otherwise.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub noise_draws: usize,
     /// The closed-loop protocol.
     pub protocol: Protocol,
 }
@@ -155,6 +159,25 @@ impl EvalIdentity {
     pub fn episode_seed(&self, i: u64) -> u64 {
         super::start_seed(self.seed, &self.demo_seeds, i)
     }
+
+    /// Episode `i`'s noise draw: which rollout from its start it is.
+    pub fn noise_draw(&self, i: u64) -> u64 {
+        i % self.noise_draws.max(1) as u64
+    }
+}
+
+#[allow(clippy::trivially_copy_pass_by_ref)] // serde's skip_serializing_if signature
+fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
+
+fn one() -> usize {
+    1
+}
+
+#[allow(clippy::trivially_copy_pass_by_ref)] // serde's skip_serializing_if signature
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 /// `eval.json`: the identity and the shard.
@@ -187,6 +210,10 @@ pub struct EvalRecord {
     pub episode: u64,
     /// The episode seed.
     pub seed: u64,
+    /// Which rollout from this start (its noise seed's draw, [`EvalIdentity::noise_draws`]);
+    /// 0, and absent from the line, when each start is rolled out once.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub noise_draw: u64,
     /// Whether the task's success rule held.
     pub success: bool,
     /// Why not.

@@ -70,6 +70,9 @@ struct Episode {
     job: Job,
     checkpoint: usize,
     seed: u64,
+    /// Which rollout from this start, and the seed its plans' noise is drawn from.
+    noise_draw: u64,
+    noise_seed: u64,
     history: ObservationHistory,
     replans: usize,
     repaired_quaternions: usize,
@@ -138,7 +141,7 @@ fn run_worker(setup: &Setup, link: &WorkerLink<'_>) -> anyhow::Result<()> {
                 .collect();
             let plan = ep.ended.is_none().then(|| {
                 let seed = PlanSeed {
-                    episode_seed: ep.seed,
+                    episode_seed: ep.noise_seed,
                     replan: ep.replans as u64,
                 };
                 (ep.history.clone(), seed)
@@ -207,6 +210,7 @@ fn start(
     let n = setup.episodes as u64;
     let (checkpoint, episode) = ((job.index / n) as usize, job.index % n);
     let seed = super::start_seed(setup.seed, &setup.demo_seeds, episode);
+    let noise_draw = episode % setup.noise_draws.max(1) as u64;
     env.reset(seed)?;
     let recording = job.index < setup.record as u64;
     if recording && skeleton.is_none() {
@@ -234,6 +238,8 @@ fn start(
         job,
         checkpoint,
         seed,
+        noise_draw,
+        noise_seed: super::plan_noise_seed(seed, noise_draw),
         history: ObservationHistory::new(setup.n_obs_steps),
         replans: 0,
         repaired_quaternions: 0,
@@ -467,6 +473,7 @@ fn finish(setup: &Setup, env: &TaskEnv, mut ep: Episode) -> EpisodeOutcome {
             checkpoint: setup.checkpoints[ep.checkpoint].clone(),
             episode: ep.job.index % n,
             seed: ep.seed,
+            noise_draw: ep.noise_draw,
             success,
             failure,
             steps: env.policy_steps(),

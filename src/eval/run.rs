@@ -228,6 +228,7 @@ pub fn run_with(
         episodes: prepared.config.episodes,
         seed: prepared.file.identity.seed,
         demo_seeds: prepared.file.identity.demo_seeds.clone(),
+        noise_draws: prepared.file.identity.noise_draws,
         n_obs_steps: prepared.run.profile.horizon.n_obs_steps,
         n_hand: prepared.run.data.n_hand,
         record: prepared.config.record,
