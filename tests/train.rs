@@ -259,7 +259,10 @@ fn mean_abs_diff(a: &[f64], b: &[f32]) -> f64 {
 /// The inference-correctness test, on each demo window (every third):
 ///
 /// 1. **input**: `raw_obs` of the live `ObservationHistory` built from the window's frames
-///    equals, value for value, the window training builds from them;
+///    equals, value for value, the window training builds from them; its conditioning
+///    (the encoders' output) alone equals row 0 of a training batch of 8 windows within
+///    [`COND_TOLERANCE`]; and the plan of the training window (`plan_raw`) is the live
+///    window's (`act_batch`), target for target;
 /// 2. **output**: the post-sampling path fed the window's own training trajectory
 ///    (`plan_from_trajectory`: what a perfect denoiser returns) gives back the demo's
 ///    targets a_t.. (baselines, to f32 rounding) and the demo's states x_{t+k} (CGP, to
@@ -332,6 +335,7 @@ fn reproduces_its_demos(policy: &mut TrainedPolicy, method: &str) {
     };
     let (mut exact, mut mapped, mut mapped_late, mut live, mut mean_pred, mut n) =
         (0.0f64, 0.0, 0.0, 0.0, 0.0, 0usize);
+    let mut cond_gap = 0.0f32;
     for (w, ix) in sampler.indices().iter().enumerate().step_by(3) {
         let mut history = ObservationHistory::new(t_o);
         for j in 0..t_o {
@@ -347,6 +351,17 @@ fn reproduces_its_demos(policy: &mut TrainedPolicy, method: &str) {
             (Some(RawTactile::Array(a)), Some(RawTactile::Array(b))) => assert_eq!(a, b),
             (None, None) => {}
             other => panic!("window {w}: tactile differs: {other:?}"),
+        }
+        // ... and so is its conditioning, the window alone or row 0 of a training batch
+        let many: Vec<usize> = (w..(w + 8).min(sampler.indices().len())).collect();
+        let batch_of_many = sampler.batch(&replay, &many).expect("windows");
+        let in_batch = policy
+            .conditioning(&run::raw_obs(&batch_of_many, &spec).expect("windows"))
+            .expect("conditions");
+        let alone = policy.conditioning(&live_raw).expect("conditions");
+        assert_eq!(in_batch[0].len(), alone[0].len(), "window {w}: widths");
+        for (a, b) in in_batch[0].iter().zip(&alone[0]) {
+            cond_gap = cond_gap.max((a - b).abs());
         }
         // 2. the training trajectory of the window through the post-sampling path
         let mut y = Vec::new();
@@ -380,6 +395,20 @@ fn reproduces_its_demos(policy: &mut TrainedPolicy, method: &str) {
             .pop()
             .expect("row")
             .expect("plans");
+        // the training window's plan is the live window's, through either path
+        let trained_plan = policy
+            .plan_raw(
+                &train_raw,
+                &[PlanSeed {
+                    episode_seed: 11,
+                    replan: w as u64,
+                }],
+                options,
+            )
+            .expect("plans")
+            .pop()
+            .expect("row");
+        assert_eq!(trained_plan.targets, live_plan.targets, "window {w}: plans");
         for (j, (a, l)) in ideal.targets.iter().zip(&live_plan.targets).enumerate() {
             let r = ix.row(t_o - 1 + j);
             let demo = &targets[r * ad..(r + 1) * ad];
@@ -417,11 +446,16 @@ fn reproduces_its_demos(policy: &mut TrainedPolicy, method: &str) {
     let (mapped, mapped_late, live, mean_pred) =
         (mapped / nf, mapped_late / nf, live / nf, mean_pred / nf);
     eprintln!(
-        "{method}: over {n} targets: perfect-trajectory path worst error {exact:.2e}; CGP \
+        "{method}: conditioning in a batch vs alone {cond_gap:.2e}; over {n} targets: \
+         perfect-trajectory path worst error {exact:.2e}; CGP \
          mapping {mapped:.5} (one step late {mapped_late:.5}); live plans {live:.5} \
          (mean predictor {mean_pred:.5})"
     );
     assert!(exact < EXACT_TOLERANCE, "{method}: {exact} off the demo");
+    assert!(
+        cond_gap <= COND_TOLERANCE,
+        "{method}: a window's conditioning in a training batch is {cond_gap} off its own"
+    );
     if method == "cgp" {
         assert!(
             mapped < MAPPING_TOLERANCE,
@@ -440,6 +474,9 @@ fn reproduces_its_demos(policy: &mut TrainedPolicy, method: &str) {
 
 /// f32 rounding through normalise / unnormalise (values are at most a few units).
 const EXACT_TOLERANCE: f64 = 1e-5;
+/// A window's conditioning in a batch of 8 against alone (rows of a batch are not bitwise
+/// those alone: the batched convolutions sum in another order).
+const COND_TOLERANCE: f32 = 1e-5;
 /// CGP's mapping, overfit for 1,000 steps here: mean absolute target error (m, rot6D,
 /// rad entries together).
 const MAPPING_TOLERANCE: f64 = 0.01;

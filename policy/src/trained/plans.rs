@@ -20,6 +20,43 @@ use crate::rng::{SplitMix64, derive_seed};
 const NOISE_STREAM: u64 = 0xD1FF_0000_0000_0005;
 
 impl TrainedPolicy {
+    /// The denoiser's conditioning of each window of `raw` (its encoders' features and
+    /// states, flattened), exactly as [`TrainedPolicy::plan_raw`] computes it: the seam
+    /// where a live window and a training batch's window are compared.
+    ///
+    /// # Shapes
+    /// `[raw.batch][cond_dim]`
+    ///
+    /// # Errors
+    /// [`PolicyError::Observation`] for observations that do not fit.
+    pub fn conditioning(&self, raw: &RawObs<'_>) -> Result<Vec<Vec<f32>>, PolicyError> {
+        let cond = self.condition_raw(raw)?;
+        let [_, width] = cond.dims();
+        Ok(host(cond)?
+            .chunks(width.max(1))
+            .map(<[f32]>::to_vec)
+            .collect())
+    }
+
+    fn denoiser(&self) -> &Denoiser {
+        match &self.nets {
+            Networks::Cgp(c) => &c.denoiser,
+            Networks::Diffusion(d) => d,
+        }
+    }
+
+    /// # Shapes
+    /// returns `[raw.batch, cond_dim]`
+    fn condition_raw(&self, raw: &RawObs<'_>) -> Result<Tensor<2>, PolicyError> {
+        let obs = self
+            .pipeline
+            .obs_batch(raw, &self.run.data, None, &self.device)
+            .map_err(|e| PolicyError::Observation(e.to_string()))?;
+        self.denoiser()
+            .condition(obs)
+            .map_err(|e| PolicyError::Observation(e.to_string()))
+    }
+
     /// Plans for every window of a batch at once (one forward pass of batch `raw.batch`;
     /// row i's noise from `seeds[i]`). Rows of a true batch are not bitwise those of the
     /// same windows alone (see the module doc): rollouts use [`Policy::act_batch`].
@@ -42,17 +79,8 @@ impl TrainedPolicy {
                 raw.batch
             )));
         }
-        let obs = self
-            .pipeline
-            .obs_batch(raw, &self.run.data, None, &self.device)
-            .map_err(|e| PolicyError::Observation(e.to_string()))?;
-        let denoiser = match &self.nets {
-            Networks::Cgp(c) => &c.denoiser,
-            Networks::Diffusion(d) => d,
-        };
-        let cond = denoiser
-            .condition(obs)
-            .map_err(|e| PolicyError::Observation(e.to_string()))?;
+        let cond = self.condition_raw(raw)?;
+        let denoiser = self.denoiser();
         // GPU backends run asynchronously: wait, so the timings are of the work.
         self.device.sync().map_err(|e| other(format!("{e:?}")))?;
         let encode_secs = start.elapsed().as_secs_f64();
@@ -92,10 +120,7 @@ impl TrainedPolicy {
         y_normalized: &[f32],
         options: PlanOptions,
     ) -> Result<Plan, PolicyError> {
-        let denoiser = match &self.nets {
-            Networks::Cgp(c) => &c.denoiser,
-            Networks::Diffusion(d) => d,
-        };
+        let denoiser = self.denoiser();
         let (t, w) = (denoiser.horizon(), denoiser.width());
         if y_normalized.len() != t * w {
             return Err(PolicyError::Observation(format!(
