@@ -16,7 +16,8 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use cgp_env::observation::CameraConfig;
-use cgp_tasks::{EpisodeRecord, TaskEnv, TaskEnvOptions, episode_seed, rollout_demo, task_spec};
+use cgp_tasks::rollout::rollout_demo_with_tail;
+use cgp_tasks::{EpisodeRecord, TaskEnv, TaskEnvOptions, episode_seed, task_spec};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -47,6 +48,11 @@ pub struct CollectArgs {
     /// Give up after this many attempts (default: 5 × episodes + 10).
     #[arg(long)]
     pub max_attempts: Option<u64>,
+    /// After each demo's success, record this many more seconds of the demonstrator
+    /// (backing off, holding still), rounded to policy steps: a policy then sees what to do
+    /// once the task is done. 0 (the default) stops at the success step, as before.
+    #[arg(long, default_value_t = 0.0)]
+    pub tail_secs: f64,
     /// Camera image height, px.
     #[arg(long, default_value_t = CameraConfig::default().height)]
     pub camera_height: usize,
@@ -94,7 +100,12 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<ExitCode> {
             control: None,
         },
     )?;
-    let meta = CollectMeta::new(&probe, args.seed, camera);
+    if !(args.tail_secs.is_finite() && (0.0..=60.0).contains(&args.tail_secs)) {
+        bail!("--tail-secs {}: must be between 0 and 60 s", args.tail_secs);
+    }
+    let policy_hz = probe.env().controller().config().policy_hz;
+    let meta = CollectMeta::new(&probe, args.seed, camera)
+        .with_tail((args.tail_secs * policy_hz).round() as usize);
     drop(probe);
     let mut sink = if args.resume {
         dataset_io::Sink::resume(&args.out, &meta)?
@@ -130,6 +141,10 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     sink.finish(&report)?;
     let secs = started.elapsed().as_secs_f64();
+    let contact = crate::contact_stats::contact_stats(
+        &cgp_data::Dataset::open(&args.out)
+            .with_context(|| format!("reopening {}", args.out.display()))?,
+    )?;
     if args.json {
         let summary = serde_json::json!({
             "out": args.out,
@@ -143,10 +158,14 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<ExitCode> {
             "workers": workers,
             "seed": args.seed,
             "secs": secs,
+            "contact": contact,
         });
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print_summary(args, &sink, spec.name, &report, secs, workers);
+        if let Some(c) = &contact {
+            println!("  contact: {}", c.line());
+        }
     }
     if sink.num_episodes() < episodes {
         bail!(
@@ -276,7 +295,8 @@ fn worker(args: &CollectArgs, meta: &CollectMeta, link: &pool::Link<'_, AttemptR
     };
     while let Some(job) = link.next_job() {
         let seed = episode_seed(args.seed, job.index);
-        let result = rollout_demo(&mut env, seed, true).map_err(anyhow::Error::from);
+        let result = rollout_demo_with_tail(&mut env, seed, true, meta.demo_tail_steps)
+            .map_err(anyhow::Error::from);
         if !link.done(job, result) {
             return;
         }

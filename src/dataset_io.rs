@@ -7,7 +7,9 @@
 //! `data/tactile` f32 [N, 748, 3] (DG-5F taxels, N) or u8 [N, 4, 72, 72, 3] (Digit360),
 //! `data/agentview_image` and `data/wristview_image` u8 [N, H, W, 3], `data/time` f64 [N]
 //! (s since the episode start), `data/object_state` f32 [N, D_obj] (the task's object
-//! features, their layout in the root attribute `object_state_layout`); `meta/episode_ends` i64 [E], `meta/episode_seed` u64 [E],
+//! features, their layout in the root attribute `object_state_layout`),
+//! `data/contact_force_n` f32 [N, K] (where the robot's contact force went, N: its columns
+//! in `contact_force_layout`, `cgp_env::tactile::account`); `meta/episode_ends` i64 [E], `meta/episode_seed` u64 [E],
 //! `meta/attempt_index` i64 [E].
 
 use std::collections::BTreeMap;
@@ -32,6 +34,8 @@ pub struct CollectMeta {
     pub schema: DatasetSchema,
     /// The root attributes.
     pub attrs: Value,
+    /// Policy steps each demo runs on after its success ([`DEMO_TAIL_ATTR`]).
+    pub demo_tail_steps: usize,
 }
 
 impl CollectMeta {
@@ -42,6 +46,7 @@ impl CollectMeta {
         let control = env.env().controller().config();
         let image = [camera.height, camera.width, 3];
         let object = env.task().object_state_layout();
+        let account = cgp_env::tactile::account::layout_for(robot.tactile_kind);
         let reference = cgp_env::rotation::wxyz(&env.env().robot().ee_reference);
         let tactile = match robot.tactile_kind {
             cgp_env::robot::TactileKind::TaxelArray => DType::F32,
@@ -56,6 +61,8 @@ impl CollectMeta {
             ArraySpec::new(cgp_data::OBJECT_STATE, DType::F32, &[object.dim()])
                 .with_chunk_steps(512),
             ArraySpec::new(cgp_data::TACTILE, tactile, robot.tactile_shape).with_chunk_steps(32),
+            ArraySpec::new(cgp_data::CONTACT_FORCE, DType::F32, &[account.dim()])
+                .with_chunk_steps(512),
         ];
         for name in CAMERAS {
             data.push(
@@ -91,13 +98,23 @@ impl CollectMeta {
             "mujoco_version": cgp_env::MUJOCO_VERSION,
         });
         attrs[cgp_data::OBJECT_STATE_LAYOUT_ATTR] = layout_json(&object);
+        attrs[cgp_data::CONTACT_FORCE_LAYOUT_ATTR] = layout_json(&account);
         Self {
             task: spec.name.to_owned(),
             seed,
             camera,
             schema,
             attrs,
+            demo_tail_steps: 0,
         }
+    }
+
+    /// The same collection with a tail of `steps` policy steps after each success.
+    #[must_use]
+    pub fn with_tail(mut self, steps: usize) -> Self {
+        self.attrs[DEMO_TAIL_ATTR] = json!(steps);
+        self.demo_tail_steps = steps;
+        self
     }
 }
 
@@ -110,6 +127,10 @@ fn layout_json(layout: &cgp_env::spaces::Layout) -> Value {
             .collect(),
     )
 }
+
+/// The root attribute that holds how many policy steps each demo runs on after its
+/// success (`cgp collect --tail-secs`; absent in datasets from before it: 0).
+pub const DEMO_TAIL_ATTR: &str = "demo_tail_steps";
 
 /// The root attribute that holds the [`CollectReport`].
 pub const COLLECTION_ATTR: &str = "collection";
@@ -310,6 +331,10 @@ pub fn to_episode(attempt: u64, record: &EpisodeRecord) -> anyhow::Result<Episod
             ArrayData::F64(record.time_secs.iter().map(|t| t - t0).collect()),
         )
         .with_data(cgp_data::TACTILE, tactile)
+        .with_data(
+            cgp_data::CONTACT_FORCE,
+            ArrayData::F32(record.contact_force_n.clone()),
+        )
         .with_meta(
             cgp_data::EPISODE_SEED,
             ArrayData::U64(vec![record.episode_seed]),

@@ -1,5 +1,7 @@
 //! `cgp info`: what a dataset holds — episodes, steps, every array's dtype, shape and
-//! chunking, the task and its settings, the collection statistics, and the size on disk.
+//! chunking, the task and its settings, the collection statistics, how much of the
+//! robot's contact force its tactile stream sensed ([`crate::contact_stats`]), and the size
+//! on disk.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -9,6 +11,7 @@ use cgp_data::Dataset;
 use clap::Args;
 use serde_json::{Value, json};
 
+use crate::contact_stats::ContactStats;
 use crate::dataset_io::COLLECTION_ATTR;
 
 /// Arguments of `cgp info`.
@@ -98,6 +101,7 @@ pub fn describe(path: &Path) -> anyhow::Result<Value> {
         "task_config": attrs.get("task_config"),
         "object_state_layout": attrs.get(cgp_data::OBJECT_STATE_LAYOUT_ATTR),
         "collection": attrs.get(COLLECTION_ATTR),
+        "contact": crate::contact_stats::contact_stats(&ds)?,
         "bytes_on_disk": size_on_disk(path).with_context(|| format!("sizing {}", path.display()))?,
         "format_version": attrs.get("format_version"),
         "cgp_version": attrs.get("cgp_version"),
@@ -164,6 +168,10 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
         println!("  object features {}", names.join(", "));
     }
     println!("  collection {}", show(&d["collection"]));
+    match serde_json::from_value::<Option<ContactStats>>(d["contact"].clone())? {
+        Some(c) => println!("  contact: {}", c.line()),
+        None => println!("  contact: not recorded (collected before data/contact_force_n)"),
+    }
     println!(
         "  {:.1} MB on disk",
         d["bytes_on_disk"].as_f64().unwrap_or(0.0) / 1e6

@@ -11,6 +11,7 @@ pub mod cli;
 pub mod collect;
 pub mod compare;
 pub mod compare_cmd;
+pub mod contact_stats;
 pub mod dataset_io;
 pub mod demo;
 pub mod doctor;

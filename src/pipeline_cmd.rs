@@ -194,6 +194,7 @@ pub fn run(args: &PipelineArgs) -> anyhow::Result<ExitCode> {
             seed: spec.seed,
             resume: true,
             max_attempts: None,
+            tail_secs: 0.0,
             camera_height: spec.camera[0],
             camera_width: spec.camera[1],
             quiet: args.quiet,

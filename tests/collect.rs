@@ -65,8 +65,28 @@ fn one_and_two_workers_write_byte_identical_datasets() {
         "agentview_image",
         "wristview_image",
         "time",
+        "contact_force_n",
     ])
     .expect("keys");
+    // the contact account: sensed / unsensed / bare, N, and its summary in `cgp info`
+    assert_eq!(
+        ds.array_info("contact_force_n").expect("account").shape[1..],
+        [3]
+    );
+    let info = common::cgp_json(&["info", "--data", arg(&one), "--json"]);
+    let c = &info["contact"];
+    assert_eq!(
+        c["columns"],
+        serde_json::json!(["sensed_n", "unsensed_n", "bare_n"])
+    );
+    for key in ["steps_in_contact", "steps_sensed"] {
+        let v = c[key].as_f64().expect("a share");
+        assert!((0.0..=1.0).contains(&v), "{key}: {v}");
+    }
+    assert!(
+        c["steps_sensed"].as_f64() <= c["steps_in_contact"].as_f64(),
+        "{c}"
+    );
     assert_eq!(
         ds.array_info("tactile").expect("tactile").shape[1..],
         [748, 3]
@@ -81,6 +101,7 @@ fn one_and_two_workers_write_byte_identical_datasets() {
         "task_config",
         "cgp_version",
         "collection",
+        "contact_force_layout",
     ] {
         assert!(
             attrs.contains_key(key),
@@ -233,6 +254,23 @@ fn bad_input_is_refused_by_name() {
         out_s,
     ]);
     assert!(!ok && text.contains("--episodes"), "{text}");
+    for tail in ["-1", "NaN", "61"] {
+        let (ok, text) = cgp(&[
+            "collect",
+            "--task",
+            "egg",
+            "--episodes",
+            "1",
+            "--out",
+            out_s,
+            "--tail-secs",
+            tail,
+        ]);
+        assert!(
+            !ok && text.contains("--tail-secs") && !text.contains("panicked"),
+            "{text}"
+        );
+    }
     let (ok, text) = cgp(&[
         "collect",
         "--task",

@@ -66,6 +66,12 @@ pub const TACTILE: &str = "tactile";
 pub const OBJECT_STATE: &str = "object_state";
 /// Root attribute: the layout of `data/object_state`, `[{name, start, end}, ..]`.
 pub const OBJECT_STATE_LAYOUT_ATTR: &str = "object_state_layout";
+/// Standard `data/` key: where the robot's contact force went at each step, f32 N
+/// `[N, K]` (sensed / unsensed / bare for a taxel array, each dome and the rest for
+/// Digit360s; the named columns are the root attribute [`CONTACT_FORCE_LAYOUT_ATTR`]).
+pub const CONTACT_FORCE: &str = "contact_force_n";
+/// Root attribute: the layout of `data/contact_force_n`, `[{name, start, end}, ..]`.
+pub const CONTACT_FORCE_LAYOUT_ATTR: &str = "contact_force_layout";
 /// Suffix of every camera key: camera `name` is stored under `data/<name>_image`.
 pub const IMAGE_SUFFIX: &str = "_image";
 /// Standard `data/` key: third-person camera, u8 `[N, H, W, 3]`.

@@ -115,6 +115,27 @@ pub enum TactileSensor {
 }
 
 impl TactileSensor {
+    /// The columns of [`TactileSensor::account`] ([`crate::tactile::account`]).
+    pub fn account_layout(&self) -> crate::spaces::Layout {
+        crate::tactile::account::layout_for(match self {
+            Self::Array(_) => TactileKind::TaxelArray,
+            Self::Digit360(_) => TactileKind::Digit360,
+        })
+    }
+
+    /// Where the robot's contact force went at the frame last observed, N, in
+    /// [`TactileSensor::account_layout`]'s columns. Call it after [`Sensors::observe`],
+    /// before the next step.
+    pub fn account(&self, sim: &crate::sim::Sim) -> Vec<f64> {
+        match self {
+            Self::Array(a) => {
+                let d = a.diagnostics();
+                vec![d.sensed_force_n, d.unsensed_force_n, d.bare_force_n]
+            }
+            Self::Digit360(d) => d.account(sim).to_vec(),
+        }
+    }
+
     /// The tactile sensor the robot carries, with default settings.
     ///
     /// # Errors

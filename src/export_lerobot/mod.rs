@@ -375,6 +375,9 @@ fn write_all(dataset: &Dataset, root: &Path) -> Result<LerobotSummary, ExportErr
                     k if k == cgp_data::OBJECT_STATE => {
                         attrs.get(cgp_data::OBJECT_STATE_LAYOUT_ATTR)
                     }
+                    k if k == cgp_data::CONTACT_FORCE => {
+                        attrs.get(cgp_data::CONTACT_FORCE_LAYOUT_ATTR)
+                    }
                     _ => None,
                 };
                 let names = if shape.len() == 1 {

@@ -1,5 +1,6 @@
 //! Demonstration rollouts: run a task's scripted demonstrator for one episode and record
-//! the (x_t, object state, u_t, images_t, a_t, t) columns that become a dataset episode.
+//! the (x_t, object state, u_t, images_t, a_t, t) columns that become a dataset episode,
+//! and where the robot's contact force went at each step (the contact account).
 
 use cgp_env::control::Target;
 use cgp_env::observation::Tactile;
@@ -55,6 +56,10 @@ pub struct EpisodeRecord {
     pub tactile: Option<TactileColumn>,
     /// Per camera (agent view, wrist view), `steps × H × W × 3` u8; empty without sensors.
     pub images: Vec<Vec<u8>>,
+    /// Where the robot's contact force went at each observation, f32 N,
+    /// `steps × TactileSensor::account_layout().dim()` (`cgp_env::tactile::account`);
+    /// empty without sensors.
+    pub contact_force_n: Vec<f32>,
 }
 
 /// Runs the demonstrator of `env`'s task for one episode seeded by `episode_seed`.
@@ -67,6 +72,26 @@ pub fn rollout_demo(
     env: &mut TaskEnv,
     episode_seed: u64,
     sensors: bool,
+) -> Result<EpisodeRecord, TaskError> {
+    rollout_demo_with_tail(env, episode_seed, sensors, 0)
+}
+
+/// [`rollout_demo`], and after a success `tail_steps` more policy steps of the
+/// demonstrator, recorded like the others, whatever the task's status does meanwhile:
+/// what the demonstrator does once the task is done (backing off, holding still).
+/// A dataset that stops at the success step shows a policy nothing to do after it, so a
+/// policy a few steps slower than its demo reaches states no demo covers (and, on
+/// box-flip-allegro, comes back and knocks the box it has just stood up). The outcome is
+/// the success step's: [`Outcome::steps`] counts up to it, [`EpisodeRecord::steps`]
+/// the rows with the tail.
+///
+/// # Errors
+/// As [`rollout_demo`].
+pub fn rollout_demo_with_tail(
+    env: &mut TaskEnv,
+    episode_seed: u64,
+    sensors: bool,
+    tail_steps: usize,
 ) -> Result<EpisodeRecord, TaskError> {
     env.reset(episode_seed)?;
     let mut demo = env.demonstrator(episode_seed);
@@ -86,8 +111,22 @@ pub fn rollout_demo(
         object_state: Vec::new(),
         tactile: None,
         images: Vec::new(),
+        contact_force_n: Vec::new(),
     };
-    while *env.status() == Status::Running {
+    let mut ended: Option<Outcome> = None;
+    loop {
+        if ended.is_none() && *env.status() != Status::Running {
+            ended = Some(outcome(env));
+        }
+        let diverged = matches!(env.status(), Status::Failed(f) if f.kind == "diverged");
+        let done = match &ended {
+            None => false,
+            Some(o) if o.success => diverged || env.policy_steps() >= o.steps + tail_steps,
+            Some(_) => true,
+        };
+        if done {
+            break;
+        }
         record_observation(env, &mut rec, sensors)?;
         // The stored row is what runs: the demonstrator's target, clipped to the hand's
         // ranges and rounded to the dataset's f32, is stepped from that f32 row exactly as
@@ -104,19 +143,24 @@ pub fn rollout_demo(
         rec.target.extend(row);
         rec.steps += 1;
     }
+    rec.outcome = ended.unwrap_or_else(|| outcome(env));
+    Ok(rec)
+}
+
+/// The outcome as the episode stands now.
+fn outcome(env: &TaskEnv) -> Outcome {
     let (success, failure) = match env.status() {
         Status::Success => (true, None),
         Status::Failed(f) => (false, Some(f.clone())),
         Status::Running => (false, None),
     };
-    rec.outcome = Outcome {
+    Outcome {
         success,
         failure,
-        steps: rec.steps,
+        steps: env.policy_steps(),
         duration_secs: env.elapsed_secs(),
         metrics: env.task().metrics(env.env()),
-    };
-    Ok(rec)
+    }
 }
 
 fn record_observation(
@@ -133,6 +177,11 @@ fn record_observation(
         return Ok(());
     }
     let obs = env.observe()?;
+    if let Some(s) = env.sensors() {
+        let account = s.tactile.account(env.env().sim());
+        rec.contact_force_n
+            .extend(account.iter().map(|&v| v as f32));
+    }
     rec.state.extend(obs.state.iter().map(|&v| v as f32));
     rec.object_state
         .extend(obs.object_state.iter().map(|&v| v as f32));

@@ -23,6 +23,7 @@
 //! exact zeros. The optional noise model ([`NoiseConfig`], off by default) adds zero-mean
 //! Gaussian noise to every component.
 
+pub mod account;
 pub mod audit;
 pub mod dg5f;
 pub mod digit360;
@@ -46,7 +47,10 @@ use layout::geom_pose;
 use query::Surface;
 use spread::{ContactOnSkin, Spread, WorldTaxel};
 
-/// Where the contact force on the hand went in the last [`TaxelArray::compute`].
+/// Where the contact force on the hand went in the last [`TaxelArray::compute`]. The three
+/// force sums hold the contacts between the robot and anything else, each once; a
+/// contact between two robot geoms (a finger on a finger) goes to `self_force_n` instead,
+/// once per side (its taxels still feel it).
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct TactileDiagnostics {
     /// Sum of the force magnitudes of the contacts on the skin, N.
@@ -55,6 +59,8 @@ pub struct TactileDiagnostics {
     pub unsensed_force_n: f64,
     /// Sum of the force magnitudes of contacts on hand geoms that carry no skin, N.
     pub bare_force_n: f64,
+    /// Sum of the force magnitudes of contacts between two robot geoms, per side, N.
+    pub self_force_n: f64,
     /// Contacts on the skin.
     pub sensed_contacts: usize,
     /// Contacts on sensorised geoms but off their skin.
@@ -271,8 +277,14 @@ impl TaxelArray {
                 // The force on side 1 is +F along the frame normal (side 0 → side 1).
                 let f1 = *force.get_or_insert_with(|| contact_force_world(sim, i));
                 let on_geom = if s == 1 { f1 } else { -f1 };
+                let self_contact = matches!(other, Surface::Geom(g) if self.hand_geom.get(g).copied().unwrap_or(false));
+                if self_contact {
+                    self.diagnostics.self_force_n += on_geom.norm();
+                }
                 let Some(region) = region else {
-                    self.diagnostics.bare_force_n += on_geom.norm();
+                    if !self_contact {
+                        self.diagnostics.bare_force_n += on_geom.norm();
+                    }
                     continue;
                 };
                 let n = Vector3::new(contact.frame[0], contact.frame[1], contact.frame[2]);
@@ -282,7 +294,7 @@ impl TaxelArray {
                     mu: contact.friction[0],
                     other,
                 };
-                self.spread(sim, region, i, &skin_contact, on_geom);
+                self.spread(sim, region, i, &skin_contact, on_geom, self_contact);
             }
         }
         self.project(sim);
@@ -299,6 +311,7 @@ impl TaxelArray {
         contact: usize,
         at: &ContactOnSkin,
         force: Vector3<f64>,
+        self_contact: bool,
     ) {
         let r = &self.layout.regions[region];
         if self.world_taxels[region].is_empty() {
@@ -338,11 +351,15 @@ impl TaxelArray {
         });
         let d = &mut self.diagnostics;
         if !sensed {
-            d.unsensed_force_n += force.norm();
+            if !self_contact {
+                d.unsensed_force_n += force.norm();
+            }
             d.unsensed_contacts += 1;
             return;
         }
-        d.sensed_force_n += force.norm();
+        if !self_contact {
+            d.sensed_force_n += force.norm();
+        }
         d.sensed_contacts += 1;
         if outcome == Spread::SensedWithoutGeometry {
             d.unmodelled_contacts += 1;

@@ -152,6 +152,8 @@ pub struct Digit360Array {
     shear: Vec<Vector3<f64>>,
     scratch: Vec<f64>,
     readings: Vec<Digit360Reading>,
+    /// Whether each geom belongs to the robot (the kinematic tree that carries the gels).
+    robot_geom: Vec<bool>,
 }
 
 impl Digit360Array {
@@ -192,8 +194,19 @@ impl Digit360Array {
             shear: vec![Vector3::zeros(); n],
             scratch: vec![0.0; n],
             readings: vec![Digit360Reading::default(); DIGIT360_FINGERS.len()],
+            robot_geom: Vec::new(),
             config,
         };
+        let model = sim.model();
+        let root_of = |g: usize| model.body_rootid()[model.geom_bodyid()[g] as usize];
+        let roots: Vec<i32> = array
+            .sensors
+            .iter()
+            .map(|s| root_of(s.gel.index()))
+            .collect();
+        array.robot_geom = (0..model.ffi().ngeom as usize)
+            .map(|g| model.geom_bodyid()[g] != 0 && roots.contains(&root_of(g)))
+            .collect();
         let mut background = vec![0; n * 3];
         array.shade_into(&mut background);
         array.background = background;
@@ -221,6 +234,32 @@ impl Digit360Array {
         }
         self.image = image;
         &self.image
+    }
+
+    /// The force of the robot's contacts in the current state, N, by
+    /// [`super::account::DIGIT360_ACCOUNT`]: each dome's, then the rest of the robot's
+    /// (each contact's `|f|` once; contacts between two robot geoms are not counted).
+    pub fn account(&self, sim: &Sim) -> [f64; super::account::DIGIT360_ACCOUNT.len()] {
+        let mut out = [0.0; super::account::DIGIT360_ACCOUNT.len()];
+        let robot = |g: i32| {
+            usize::try_from(g)
+                .ok()
+                .is_some_and(|g| self.robot_geom.get(g).copied().unwrap_or(false))
+        };
+        for (i, c) in sim.data().contact().iter().enumerate() {
+            let (r0, r1) = (robot(c.geom[0]), robot(c.geom[1]));
+            if r0 == r1 {
+                continue;
+            }
+            let g = if r0 { c.geom[0] } else { c.geom[1] };
+            let column = self
+                .sensors
+                .iter()
+                .position(|s| i32::try_from(s.gel.index()).is_ok_and(|gel| gel == g))
+                .unwrap_or(out.len() - 1);
+            out[column] += super::contact_force_world(sim, i).norm();
+        }
+        out
     }
 
     /// What each sensor felt in the last [`Digit360Array::render`], in

@@ -1,0 +1,88 @@
+//! The contact account (`TactileSensor::account`, stored as `data/contact_force_n`) holds
+//! every robot contact's force exactly once: at every step of a demo its columns sum to
+//! the magnitudes of MuJoCo's contact forces between a robot geom and anything else,
+//! summed independently here, on a taxel-array task and on both Digit360 tasks' robot.
+
+use cgp_env::ids::GeomId;
+use cgp_env::observation::CameraConfig;
+use cgp_env::tactile::contact_force_world;
+use cgp_tasks::rollout::rollout_demo;
+use cgp_tasks::{Status, TaskEnv, TaskEnvOptions, episode_seed};
+
+/// A geom of each robot's hand (the robot is every geom of its kinematic tree).
+fn hand_geom(task: &str) -> &'static str {
+    match task {
+        "box-flip-allegro" | "jar-open" => "digit360_index_gel",
+        _ => "rl_dg_3_tip_col",
+    }
+}
+
+fn check(task: &str) {
+    let mut demo_env = TaskEnv::new(task, &TaskEnvOptions::default()).expect("env");
+    let options = TaskEnvOptions {
+        camera: Some(CameraConfig {
+            height: 24,
+            width: 32,
+        }),
+        control: None,
+    };
+    let mut env = TaskEnv::new(task, &options).expect("env");
+    let seed = episode_seed(3, 0);
+    let rec = rollout_demo(&mut demo_env, seed, false).expect("demo");
+    env.reset(seed).expect("reset");
+    let layout = env.env().target_layout().clone();
+    let (mut steps, mut touching, mut total_n) = (0, 0, 0.0);
+    for row in rec.target.chunks_exact(layout.dim()) {
+        if *env.status() != Status::Running {
+            break;
+        }
+        env.observe().expect("observes");
+        let sim = env.env().sim();
+        let model = sim.model();
+        let root = |g: usize| model.body_rootid()[model.geom_bodyid()[g] as usize];
+        let robot_root = root(sim.geom_id(hand_geom(task)).expect("geom").index());
+        let robot = |g: i32| {
+            usize::try_from(g)
+                .ok()
+                .is_some_and(|g| model.geom_bodyid()[g] != 0 && root(g) == robot_root)
+        };
+        let mut want = 0.0;
+        for (i, c) in sim.data().contact().iter().enumerate() {
+            if robot(c.geom[0]) != robot(c.geom[1]) {
+                want += contact_force_world(sim, i).norm();
+            }
+        }
+        let sensor = &env.sensors().expect("sensors").tactile;
+        let account = sensor.account(sim);
+        assert_eq!(account.len(), sensor.account_layout().dim());
+        assert!(
+            account.iter().all(|v| v.is_finite() && *v >= 0.0),
+            "{account:?}"
+        );
+        let got: f64 = account.iter().sum();
+        assert!(
+            (got - want).abs() <= 1e-9 * want.max(1.0),
+            "{task} step {steps}: the account sums to {got} N, the robot's contacts to {want} N \
+             ({account:?}; {:?})",
+            sim.name_of::<GeomId>(0)
+        );
+        steps += 1;
+        touching += usize::from(want > 0.1);
+        total_n += want;
+        let action: Vec<f64> = row.iter().map(|&v| f64::from(v)).collect();
+        env.step(cgp_env::control::Target::from_action(&layout, &action).expect("valid"))
+            .expect("steps");
+    }
+    eprintln!("{task}: {steps} steps, {touching} touching, {total_n:.1} N in all");
+    assert!(touching > 0, "{task}: the demo never touched anything");
+}
+
+#[test]
+fn the_taxel_array_account_holds_every_contact_once() {
+    check("egg");
+}
+
+#[test]
+fn the_digit360_account_holds_every_contact_once() {
+    check("box-flip-allegro");
+}
