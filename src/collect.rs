@@ -51,7 +51,7 @@ pub struct CollectArgs {
     /// After each demo's success, record this many more seconds of the demonstrator
     /// (backing off, holding still), rounded to policy steps: a policy then sees what to do
     /// once the task is done. 0 (the default) stops at the success step, as before.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub tail_secs: f64,
     /// Camera image height, px.
     #[arg(long, default_value_t = CameraConfig::default().height)]
