@@ -20,10 +20,11 @@
 //!   success to imitate, comes back and knocks it), 10/10 from the same demo recorded
 //!   with a 2 s tail (`cgp collect --tail-secs 2`). The rung's demos carry that tail.
 //!
-//! Box-flip passes for all three methods and runs in the suite. Egg (CGP-S 8 / 10) and
-//! box-flip-allegro (DP-ST 0 / 10; 8 / 10 with 2,000 steps) do not yet: they are marked
-//! ignored with their figures, and run with `cargo test --release --test memorisation --
-//! --include-ignored`.
+//! Box-flip and egg pass for all three methods and run in the suite (CGP-S on egg with
+//! 2,000 diffusion steps, [`cgp_steps`]). Box-flip-allegro does not yet (DP-ST 0 / 10;
+//! 8 / 10 with 2,000 steps; CGP-S's Digit360 VAE and mapping alone took 26 min beside
+//! other jobs): it is marked ignored with its figures, and runs with `cargo test
+//! --release --test memorisation -- --include-ignored`.
 
 use std::path::{Path, PathBuf};
 
@@ -73,6 +74,16 @@ fn rung_profile(dir: &Path) -> PathBuf {
     path
 }
 
+/// CGP-S's diffusion steps on `task`: its joint trajectory (state and tactile latents)
+/// fits more slowly than an action window. Measured on egg: 8 / 10 after 1,000 steps
+/// (sample error 0.064), 10 / 10 after 2,000 (0.047); box-flip: 10 / 10 after 1,000.
+fn cgp_steps(task: &str) -> &'static str {
+    match task {
+        "box-flip" => "1000",
+        _ => "2000",
+    }
+}
+
 /// Collects one demo of `task`, trains each method on it and rolls each out from the
 /// demo's seed; panics naming every method below [`REQUIRED`].
 fn rung(task: &str) {
@@ -103,7 +114,7 @@ fn rung(task: &str) {
     let mut short = Vec::new();
     for method in ["dp-vm", "dp-vt", "cgp"] {
         let run = dir.join(method);
-        let (ok, text) = cgp(&[
+        let mut args = vec![
             "train",
             "--method",
             method,
@@ -116,7 +127,11 @@ fn rung(task: &str) {
             "--threads",
             "1",
             "--quiet",
-        ]);
+        ];
+        if method == "cgp" {
+            args.extend(["--steps", cgp_steps(task)]);
+        }
+        let (ok, text) = cgp(&args);
         assert!(ok, "{task} {method}: {text}");
         let eval = run.join("rung");
         let (ok, text) = cgp(&[
@@ -164,15 +179,14 @@ fn every_method_replays_its_one_box_flip_demo() {
 }
 
 #[test]
-#[ignore = "open (issue 27): CGP-S reaches 8 / 10 on egg at 1,000 diffusion steps \
-            (sample error 0.064 against DP-S's 0.024); DP-S and DP-ST 10 / 10"]
 fn every_method_replays_its_one_egg_demo() {
     rung("egg");
 }
 
 #[test]
-#[ignore = "open (issue 27): DP-ST reaches 0 / 10 on box-flip-allegro at 1,000 diffusion \
-            steps and 8 / 10 at 2,000; DP-S 10 / 10"]
+#[ignore = "open (issue 27): on box-flip-allegro DP-ST reaches 0 / 10 at 1,000 diffusion \
+            steps and 8 / 10 at 2,000 (DP-S 10 / 10), and CGP-S's Digit360 VAE and mapping \
+            take 26 min, too long for the suite"]
 fn every_method_replays_its_one_box_flip_allegro_demo() {
     rung("box-flip-allegro");
 }
