@@ -103,6 +103,32 @@ pub fn run(args: &SensorsArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// One line per fingertip: the share of a flat plate's force sensed at each angle.
+fn print_flat_faces(presses: &[cgp_env::tactile::audit::fingertip::FacePress]) {
+    let Some(first) = presses.first() else {
+        return;
+    };
+    let angles: Vec<String> = presses
+        .iter()
+        .filter(|p| p.region == first.region)
+        .map(|p| format!("{:>4.0}", p.angle_deg))
+        .collect();
+    println!(
+        "  a flat plate on each fingertip, share sensed at (deg) {}",
+        angles.join(" ")
+    );
+    let mut regions: Vec<&str> = presses.iter().map(|p| p.region).collect();
+    regions.dedup();
+    for region in regions {
+        let shares: Vec<String> = presses
+            .iter()
+            .filter(|p| p.region == region)
+            .map(|p| format!("{:>4.2}", p.sensed_fraction))
+            .collect();
+        println!("    {region:<12} {}", shares.join(" "));
+    }
+}
+
 /// `cgp sensors --audit`.
 fn audit(args: &SensorsArgs) -> anyhow::Result<ExitCode> {
     use cgp_env::robot::{TactileKind, robot_spec};
@@ -149,6 +175,7 @@ fn audit(args: &SensorsArgs) -> anyhow::Result<ExitCode> {
                     p.object, p.region, p.lit_taxels, p.sensed_n, p.unmodelled_contacts
                 );
             }
+            print_flat_faces(&report.flat_faces);
         }
         TactileKind::Digit360 => {
             let report = digit::audit(spec)?;

@@ -249,6 +249,13 @@ fn sensors_audit_json_meets_the_sensing_contract_on_both_robots() {
     assert!(v["min_normal_n"].as_f64().expect("min normal") >= 0.0);
     assert!(v["worst_conservation_rel"].as_f64().expect("conservation") <= 1e-9);
     assert!(v["off_skin_presses"].as_u64().expect("presses") > 100);
+    // A flat face on every fingertip, from the pad to the pole: 5 fingertips × 6 angles.
+    let faces = v["flat_faces"].as_array().expect("flat_faces");
+    assert_eq!(faces.len(), 30, "{}", v["flat_faces"]);
+    for f in faces {
+        let share = f["sensed_fraction"].as_f64().expect("sensed_fraction");
+        assert!(share >= 0.8, "{f}");
+    }
     let (output, stdout, stderr) = run(&mut cgp(&[
         "sensors",
         "--robot",

@@ -3,7 +3,7 @@
 //! and flex.
 
 use cgp_env::robot::robot_spec;
-use cgp_env::tactile::audit::{digit, taxels};
+use cgp_env::tactile::audit::{digit, fingertip, taxels};
 
 #[test]
 fn every_taxel_can_be_lit_normals_are_compressive_and_force_is_conserved() {
@@ -66,6 +66,31 @@ fn every_taxel_can_be_lit_normals_are_compressive_and_force_is_conserved() {
             assert!(p.conservation_rel <= 1e-9, "{p:?}");
         }
     }
+}
+
+/// A fingertip pushing a flat face, from the pad to the very end of the finger (the way
+/// a demonstrator pushes a box end-on), is felt: at least 80 % of the force at every angle.
+#[test]
+fn every_fingertip_senses_a_flat_face_from_the_pad_to_the_pole() {
+    let presses =
+        fingertip::flat_face(robot_spec("ur5e_dg5f").expect("registered")).expect("audit");
+    assert_eq!(presses.len(), 5 * fingertip::FACE_ANGLES_DEG.len());
+    let mut low = Vec::new();
+    for p in &presses {
+        eprintln!(
+            "{:<12} {:>4.0} deg: sensed {:.3} of {:.3} N ({:.2}), unsensed {:?}",
+            p.region, p.angle_deg, p.sensed_n, p.total_n, p.sensed_fraction, p.unsensed_n_by_region
+        );
+        // The plate really presses: most of its force reaches the hand.
+        assert!(p.total_n > 0.5 * fingertip::FACE_FORCE_N, "{p:?}");
+        if p.sensed_fraction < 0.8 {
+            low.push(format!(
+                "{} at {} deg: {:.2}",
+                p.region, p.angle_deg, p.sensed_fraction
+            ));
+        }
+    }
+    assert!(low.is_empty(), "sensed fraction under 0.8: {low:?}");
 }
 
 #[test]

@@ -9,7 +9,7 @@
 //! | each finger, proximal phalanx | `rl_dg_<f>_2_col` | 120° of the capsule over its exposed stretch (4 × 9; thumb 3 × 12) | 36 |
 //! | each finger, middle phalanx | `rl_dg_<f>_3_col` | as above (6 × 6) | 36 |
 //! | each finger, distal phalanx | `rl_dg_<f>_4_col` | as above (3 × 8; thumb and little 4 × 6) | 24 |
-//! | each finger, fingertip pad | `rl_dg_<f>_tip_col`, onto 80 % of the cap | as above (4 × 5) | 20 |
+//! | each finger, fingertip pad | `rl_dg_<f>_tip_col`, over the distal cap to the pole | as above (4 × 5) | 20 |
 //!
 //! A phalanx's exposed stretch is what stays clear of its neighbours over the whole joint
 //! range: the knuckle housing covers the base of a proximal phalanx when it flexes, and
@@ -41,7 +41,7 @@ const PHALANX: [(&str, &str, usize, f64); 4] = [
     ("proximal", "2", 36, 0.0),
     ("middle", "3", 36, 0.0),
     ("distal", "4", 24, 0.0),
-    ("tip", "tip", 20, 0.8),
+    ("tip", "tip", 20, 1.0),
 ];
 
 const FINGERS: [(&str, usize); 5] = [

@@ -110,6 +110,16 @@ impl PatchFrame {
             palmar,
         })
     }
+
+    /// The capsule axis, oriented distally.
+    pub(super) fn axis(&self) -> Vector3<f64> {
+        self.axis
+    }
+
+    /// The palmar direction, perpendicular to the axis.
+    pub(super) fn palmar(&self) -> Vector3<f64> {
+        self.palmar
+    }
 }
 
 /// A capsule patch's shape: radius, half-length, span and how far onto the distal cap.

@@ -7,11 +7,14 @@
 //! - [`digit`]: a 10 mm sphere of 20 g and of 2 kg pressed at 0.5 N and 2 N on each
 //!   Digit360's dome, then a mesh and a flex object, and it reports the gel depths and
 //!   whether the mesh and the flex make an image.
+//! - [`fingertip`]: a flat plate pressed on each DG-5F fingertip at angles from the pad
+//!   to the pole; it reports the share of the force the taxels sense at each angle.
 //!
 //! The probes are bodies on three slide joints (MuJoCo sees their velocity, so friction
 //! acts on real slip) added to the robot's scene with `MjSpec`.
 
 pub mod digit;
+pub mod fingertip;
 pub mod objects;
 pub mod taxels;
 
@@ -132,6 +135,25 @@ pub(crate) fn add_sphere_slider(
         .with_name(&format!("{name}_geom"))
         .with_type(MjtGeomBase::mjGEOM_SPHERE)
         .with_size([radius_m, 0.0, 0.0])
+        .with_mass(mass_kg);
+}
+
+/// Adds a box of half-extents `half_m` on a slider named `name`, parked at `parked`, turned
+/// by `quat_wxyz` within its (unturned) slider body.
+pub(crate) fn add_plate_slider(
+    spec: &mut MjSpec,
+    name: &str,
+    half_m: [f64; 3],
+    mass_kg: f64,
+    parked: [f64; 3],
+    quat_wxyz: [f64; 4],
+) {
+    slider_body(spec, name, parked)
+        .add_geom()
+        .with_name(&format!("{name}_geom"))
+        .with_type(MjtGeomBase::mjGEOM_BOX)
+        .with_size(half_m)
+        .with_quat(quat_wxyz)
         .with_mass(mass_kg);
 }
 

@@ -5,6 +5,7 @@ use mujoco_rs::mujoco_c::mj_contactForce;
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
+use super::fingertip::{self, FacePress};
 use super::objects::{self, CUBE_HALF_M, CUBE_MASS_KG, ObjectPress};
 use super::{AuditError, Slider, add_mesh_cube_slider, add_sphere_slider, parked, probe_scene};
 use crate::ids::GeomId;
@@ -77,6 +78,9 @@ pub struct TaxelAudit {
     pub off_skin_geoms: Vec<String>,
     /// A cube mesh and a flex grid pressed on the palm and a finger.
     pub object_presses: Vec<ObjectPress>,
+    /// A flat plate pressed on each fingertip from the pad to the pole
+    /// ([`super::fingertip`]).
+    pub flat_faces: Vec<FacePress>,
 }
 
 struct Rig {
@@ -132,6 +136,7 @@ pub fn audit(robot: &'static RobotSpec) -> Result<TaxelAudit, AuditError> {
         on_skin_unsensed_fraction: 0.0,
         off_skin_geoms: Vec::new(),
         object_presses: Vec::new(),
+        flat_faces: Vec::new(),
     };
     let frames = rig.array.layout().world_frames(rig.env.sim());
     let (mut unsensed, mut total) = (0.0, 0.0);
@@ -179,6 +184,7 @@ pub fn audit(robot: &'static RobotSpec) -> Result<TaxelAudit, AuditError> {
     }
     report.off_skin_unsensed_fraction = unsensed / total.max(f64::MIN_POSITIVE);
     report.object_presses = objects::presses(robot, &mut rig.env, &mut rig.array)?;
+    report.flat_faces = fingertip::flat_face(robot)?;
     Ok(report)
 }
 
