@@ -72,6 +72,7 @@ pub fn run(args: &EvalBenchArgs) -> anyhow::Result<ExitCode> {
                 envs_per_worker: args.envs_per_worker,
                 policy_threads: 1,
                 record: if args.trace { args.episodes } else { 0 },
+                action_steps: None,
                 device: cgp_policy::backend::default_device(),
                 faults: Faults::default(),
             };

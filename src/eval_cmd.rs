@@ -43,6 +43,11 @@ pub struct EvalArgs {
     #[arg(long, value_name = "K", default_value_t = 1, requires = "from_demos",
           value_parser = clap::value_parser!(u64).range(1..))]
     pub noise_draws: u64,
+    /// Executed targets per plan T_a, instead of the training profile's: replan after this
+    /// many (diffusion_policy's `n_action_steps`; 1..=T − T_o + 1). Recorded in the
+    /// protocol, and `cgp compare` marks a cell whose T_a is not the paper's 8.
+    #[arg(long, value_name = "T_A")]
+    pub action_steps: Option<usize>,
     /// Worker threads stepping the environments (default: the number of cores).
     #[arg(long)]
     pub workers: Option<usize>,
@@ -314,6 +319,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         envs_per_worker: args.envs_per_worker,
         policy_threads: crate::threads::resolve(args.threads)?,
         record,
+        action_steps: args.action_steps,
         device: cgp_policy::backend::device_by_name(&args.device)?,
         faults: Faults {
             diverge: job_step("--fault-diverge", args.fault_diverge.as_ref())?,

@@ -234,6 +234,7 @@ pub fn run(args: &PipelineArgs) -> anyhow::Result<ExitCode> {
         episodes,
         from_demos: None,
         noise_draws: 1,
+        action_steps: None,
         workers: args.threads,
         envs_per_worker: 2,
         threads: args.threads,

@@ -85,6 +85,40 @@ fn read(path: &Path) -> Vec<u8> {
     std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// `--action-steps` replans after that many targets, is recorded in the protocol, and a
+/// value that does not fit the horizon is refused by name.
+#[test]
+fn action_steps_replan_sooner_and_are_recorded() {
+    let r = runs();
+    let dir = common::scratch("eval", "action-steps");
+    let mut replans = Vec::new();
+    for t_a in [8, 2] {
+        let out = dir.join(format!("t{t_a}"));
+        let t = t_a.to_string();
+        let (ok, text) = eval(&r.dp_vt, &out, &["--episodes", "1", "--action-steps", &t]);
+        assert!(ok, "{text}");
+        let rec = &records(&out)[0];
+        assert_eq!(rec.replans, rec.steps.div_ceil(t_a), "{t_a}: {rec:?}");
+        replans.push(rec.replans);
+        let s: serde_json::Value =
+            serde_json::from_slice(&read(&out.join("summary.json"))).expect("json");
+        assert_eq!(s["eval"]["protocol"]["n_action_steps"], t_a, "{s}");
+    }
+    assert!(replans[1] > replans[0], "{replans:?}");
+    for bad in ["0", "16"] {
+        let (ok, text) = eval(
+            &r.dp_vt,
+            &dir.join(format!("bad{bad}")),
+            &["--action-steps", bad],
+        );
+        assert!(
+            !ok && text.contains(&format!("--action-steps {bad}")),
+            "{text}"
+        );
+        assert!(!text.contains("panicked"), "{text}");
+    }
+}
+
 fn records(dir: &Path) -> Vec<EvalRecord> {
     String::from_utf8(read(&dir.join("episodes.jsonl")))
         .expect("utf-8")
@@ -590,6 +624,7 @@ fn predictions_are_paired_with_the_observation_after_k_targets() {
         envs_per_worker: 1,
         policy_threads: 1,
         record: 0,
+        action_steps: None,
         device: cgp_policy::backend::default_device(),
         faults: Faults::default(),
     };

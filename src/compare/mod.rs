@@ -38,6 +38,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use cgp_policy::methods::{METHODS, Method};
+use cgp_policy::profile::PAPER_N_ACTION_STEPS;
 use serde::{Deserialize, Serialize};
 
 use crate::dataset_io::{COLLECTION_ATTR, CollectReport};
@@ -156,14 +157,18 @@ impl Comparison {
     }
 }
 
-fn protocol(checkpoints: usize, episodes: usize) -> (String, bool) {
+/// The protocol's text, and whether it has fewer rollouts than the paper's. A T_a other
+/// than the paper's is named: `5 × 50, T_a = 4`.
+fn protocol(checkpoints: usize, episodes: usize, n_action_steps: usize) -> (String, bool) {
     let reduced = checkpoints < PAPER_CHECKPOINTS || episodes < PAPER_EPISODES;
-    let text = format!("{checkpoints} × {episodes}");
+    let mut text = format!("{checkpoints} × {episodes}");
     if reduced {
-        (format!("{text}, reduced"), true)
-    } else {
-        (text, false)
+        text.push_str(", reduced");
     }
+    if n_action_steps != PAPER_N_ACTION_STEPS {
+        text.push_str(&format!(", T_a = {n_action_steps}"));
+    }
+    (text, reduced)
 }
 
 /// The cell of one finished eval folder.
@@ -198,7 +203,11 @@ pub fn eval_cell(dir: &Path) -> anyhow::Result<(Cell, GroundingRow)> {
     } else {
         None
     };
-    let (text, reduced) = protocol(id.checkpoints.len(), id.episodes);
+    let (text, reduced) = protocol(
+        id.checkpoints.len(),
+        id.episodes,
+        id.protocol.n_action_steps,
+    );
     let row = row_key(id.row_name(), id.from_training_demos());
     let cell = Cell {
         task: id.task.clone(),

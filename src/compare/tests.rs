@@ -253,3 +253,13 @@ fn rows_are_named_for_what_the_policy_saw_and_ordered_by_method() {
         .to_string();
     assert!(err.contains("none"), "{err}");
 }
+
+#[test]
+fn a_cell_names_a_t_a_other_than_the_papers() {
+    assert_eq!(protocol(5, 50, 8), ("5 × 50".to_owned(), false));
+    assert_eq!(protocol(5, 50, 4), ("5 × 50, T_a = 4".to_owned(), false));
+    assert_eq!(
+        protocol(5, 20, 2),
+        ("5 × 20, reduced, T_a = 2".to_owned(), true)
+    );
+}

@@ -116,6 +116,8 @@ pub struct EvalConfig {
     pub policy_threads: usize,
     /// Trace the first K jobs for a recording.
     pub record: usize,
+    /// Executed rows per plan T_a, instead of the profile's (`None`: the profile's).
+    pub action_steps: Option<usize>,
     /// The policy's device.
     pub device: Device,
     /// Test-only faults.
@@ -250,6 +252,7 @@ impl Prepared {
             &self.config.device,
         )?;
         policy.set_threads(self.config.policy_threads);
+        policy.set_action_steps(self.file.identity.protocol.n_action_steps)?;
         Ok(policy)
     }
 }
@@ -401,6 +404,14 @@ pub fn prepare(mut config: EvalConfig) -> anyhow::Result<Prepared> {
         }
     }
     let h = &run.profile.horizon;
+    let n_action_steps = match config.action_steps {
+        Some(n) => {
+            h.check_action_steps(n)
+                .map_err(|reason| anyhow::anyhow!("--action-steps {reason}"))?;
+            n
+        }
+        None => h.n_action_steps,
+    };
     let spec = task_spec(&config.task)?;
     let identity = EvalIdentity {
         run: config.run_dir.display().to_string(),
@@ -426,7 +437,7 @@ pub fn prepare(mut config: EvalConfig) -> anyhow::Result<Prepared> {
             policy_hz: (robot_spec(spec.robot)?.default_control)().policy_hz,
             horizon: h.horizon,
             n_obs_steps: h.n_obs_steps,
-            n_action_steps: h.n_action_steps,
+            n_action_steps,
             ddim_steps: run.profile.diffusion.inference_steps,
             image_size: run.data.image_size,
             episode_secs: spec.episode_secs,

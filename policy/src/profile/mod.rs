@@ -131,6 +131,27 @@ pub struct HorizonProfile {
     pub n_action_steps: usize,
 }
 
+/// The paper's executed steps per plan T_a (its Table of task specs).
+pub const PAPER_N_ACTION_STEPS: usize = 8;
+
+impl HorizonProfile {
+    /// Whether `n` executed rows per plan fit this horizon: 1 ≤ T_a and T_o − 1 + T_a ≤ T.
+    ///
+    /// # Errors
+    /// The reason, naming `n` and T.
+    pub fn check_action_steps(&self, n: usize) -> Result<(), String> {
+        if n == 0 || self.n_obs_steps.saturating_sub(1) + n > self.horizon {
+            return Err(format!(
+                "{n}: T_a must be at least 1 and T_o − 1 + T_a must fit in T = {} (T_o = {}), so T_a is in 1..={}",
+                self.horizon,
+                self.n_obs_steps,
+                (self.horizon + 1).saturating_sub(self.n_obs_steps)
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// DDPM training / DDIM inference (diffusion_policy: 100 steps, squaredcos_cap_v2, ε).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -91,14 +91,8 @@ impl Profile {
                 format!("{} is not in 1..={}", h.n_obs_steps, h.horizon),
             );
         }
-        if h.n_action_steps == 0 || h.n_obs_steps - 1 + h.n_action_steps > h.horizon {
-            return fail(
-                "horizon.n_action_steps",
-                format!(
-                    "{}: T_o − 1 + T_a must fit in T = {}",
-                    h.n_action_steps, h.horizon
-                ),
-            );
+        if let Err(reason) = h.check_action_steps(h.n_action_steps) {
+            return fail("horizon.n_action_steps", reason);
         }
         let d = &self.diffusion;
         at_least_one("diffusion.train_timesteps", d.train_timesteps)?;

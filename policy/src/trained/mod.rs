@@ -306,6 +306,20 @@ impl TrainedPolicy {
         self.threads = threads.max(1);
     }
 
+    /// Executes `n` rows of each plan instead of the profile's T_a (diffusion_policy's
+    /// `n_action_steps`, an inference-time choice: the network and its plans are the same,
+    /// the loop replans sooner or later).
+    ///
+    /// # Errors
+    /// [`PolicyError::Other`] when `n` does not fit the horizon, naming it.
+    pub fn set_action_steps(&mut self, n: usize) -> Result<(), PolicyError> {
+        let h = &mut self.run.profile.horizon;
+        h.check_action_steps(n)
+            .map_err(|reason| PolicyError::Other(format!("action steps {reason}")))?;
+        h.n_action_steps = n;
+        Ok(())
+    }
+
     /// The normalisers the policy was trained with.
     pub fn normalizers(&self) -> &Normalizers {
         &self.norms
