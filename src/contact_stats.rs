@@ -3,12 +3,13 @@
 //! and the collection summary print.
 //!
 //! - `sensed_fraction`: Σ of the sensing columns (`sensed_n`, or the domes') over Σ of
-//!   every column, over all stored steps: the share of the robot's contact force that
-//!   reached the skin (or the domes).
-//! - `steps_in_contact`: the share of steps whose account sums to at least
-//!   [`CONTACT_FORCE_N`], as MuJoCo sees the contacts; `steps_sensed`: the share whose
-//!   sensing columns do (for a taxel array, whose taxels' normal forces do, the eval's
-//!   [`array_contact`] rule).
+//!   the object columns (all but `surroundings_n`), over all stored steps: the share of
+//!   the hand–object contact force that reached the skin (or the domes).
+//! - `surroundings_fraction`: Σ `surroundings_n` over Σ of every column: the share of the
+//!   robot's contact force that went into the table.
+//! - `steps_in_contact`: the share of steps whose object columns sum to at least
+//!   [`CONTACT_FORCE_N`], as MuJoCo sees the hand–object contacts; `steps_sensed`: the
+//!   share whose sensing columns do (so never more than `steps_in_contact`).
 //! - `taxels_ever_lit` (taxel arrays): taxels whose normal force reached
 //!   [`TAXEL_LIT_N`] at some stored step.
 //!
@@ -19,7 +20,7 @@ use anyhow::Context;
 use cgp_data::{ArrayData, Dataset};
 use serde::{Deserialize, Serialize};
 
-use crate::eval::metrics::{CONTACT_FORCE_N, array_contact};
+use crate::eval::metrics::CONTACT_FORCE_N;
 
 /// A taxel whose normal force reaches this counts as lit, N.
 pub const TAXEL_LIT_N: f64 = 0.05;
@@ -34,8 +35,11 @@ pub struct ContactStats {
     pub columns: Vec<String>,
     /// Each column's force summed over the stored steps, N.
     pub force_n: Vec<f64>,
-    /// Sensed share of the contact force.
+    /// Sensed share of the hand–object contact force.
     pub sensed_fraction: Option<f64>,
+    /// The surroundings' share of all the robot's contact force (`None` for an account
+    /// without that column).
+    pub surroundings_fraction: Option<f64>,
     /// Share of steps in contact (MuJoCo's view).
     pub steps_in_contact: f64,
     /// Share of steps the tactile sensor registers contact.
@@ -49,10 +53,14 @@ impl ContactStats {
     /// taxels ever lit.
     pub fn line(&self) -> String {
         format!(
-            "{} of the contact force sensed; in contact on {:.1} % of steps (MuJoCo), \
-             sensed on {:.1} %{}",
+            "{} of the hand–object contact force sensed{}; in contact with an object on \
+             {:.1} % of steps (MuJoCo), sensed on {:.1} %{}",
             self.sensed_fraction
                 .map_or("none".to_owned(), |f| format!("{:.1} %", 100.0 * f)),
+            self.surroundings_fraction.map_or(String::new(), |f| format!(
+                " ({:.1} % of all the robot's contact force is on the surroundings)",
+                100.0 * f
+            )),
             100.0 * self.steps_in_contact,
             100.0 * self.steps_sensed,
             self.taxels_ever_lit
@@ -87,6 +95,10 @@ pub fn contact_stats(ds: &Dataset) -> anyhow::Result<Option<ContactStats>> {
         .iter()
         .map(|c| cgp_env::tactile::account::is_sensing(c))
         .collect();
+    let object: Vec<bool> = columns
+        .iter()
+        .map(|c| !cgp_env::tactile::account::is_surroundings(c))
+        .collect();
     let taxels = match ds.array_info(cgp_data::TACTILE) {
         Ok(info) if info.dtype == cgp_data::DType::F32 => Some(info.shape[1]),
         _ => None,
@@ -102,39 +114,47 @@ pub fn contact_stats(ds: &Dataset) -> anyhow::Result<Option<ContactStats>> {
             None => None,
         };
         for (r, row) in account.chunks_exact(width).enumerate() {
-            let (mut all, mut felt) = (0.0, 0.0);
+            let (mut on_objects, mut felt) = (0.0, 0.0);
             for (k, &v) in row.iter().enumerate() {
                 force_n[k] += f64::from(v);
-                all += f64::from(v);
+                if object[k] {
+                    on_objects += f64::from(v);
+                }
                 if sensing[k] {
                     felt += f64::from(v);
                 }
             }
-            in_contact += usize::from(all >= CONTACT_FORCE_N);
-            match (&tactile, taxels) {
-                (Some(u), Some(t)) => {
-                    let step = &u[r * t * 3..(r + 1) * t * 3];
-                    sensed += usize::from(array_contact(step));
-                    for (i, f) in step.chunks_exact(3).enumerate() {
-                        lit[i] |= f64::from(f[0]) >= TAXEL_LIT_N;
-                    }
+            in_contact += usize::from(on_objects >= CONTACT_FORCE_N);
+            sensed += usize::from(felt >= CONTACT_FORCE_N);
+            if let (Some(u), Some(t)) = (&tactile, taxels) {
+                let step = &u[r * t * 3..(r + 1) * t * 3];
+                for (i, f) in step.chunks_exact(3).enumerate() {
+                    lit[i] |= f64::from(f[0]) >= TAXEL_LIT_N;
                 }
-                _ => sensed += usize::from(felt >= CONTACT_FORCE_N),
             }
         }
     }
-    let total: f64 = force_n.iter().sum();
-    let felt: f64 = force_n
-        .iter()
-        .zip(&sensing)
-        .filter(|(_, s)| **s)
-        .map(|(f, _)| f)
-        .sum();
+    let sum_where = |mask: &[bool]| -> f64 {
+        force_n
+            .iter()
+            .zip(mask)
+            .filter(|(_, m)| **m)
+            .map(|(f, _)| f)
+            .sum()
+    };
+    let (total, on_objects, felt) = (
+        force_n.iter().sum::<f64>(),
+        sum_where(&object),
+        sum_where(&sensing),
+    );
+    let has_surroundings = object.iter().any(|o| !o);
     let share = |k: usize| k as f64 / n.max(1) as f64;
     Ok(Some(ContactStats {
         columns,
         force_n,
-        sensed_fraction: (total > 0.0).then(|| felt / total),
+        sensed_fraction: (on_objects > 0.0).then(|| felt / on_objects),
+        surroundings_fraction: (has_surroundings && total > 0.0)
+            .then(|| (total - on_objects) / total),
         steps_in_contact: share(in_contact),
         steps_sensed: share(sensed),
         taxels_ever_lit: taxels.map(|_| lit.iter().filter(|l| **l).count()),

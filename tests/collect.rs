@@ -68,17 +68,20 @@ fn one_and_two_workers_write_byte_identical_datasets() {
         "contact_force_n",
     ])
     .expect("keys");
-    // the contact account: sensed / unsensed / bare, N, and its summary in `cgp info`
+    // the contact account: hand–object sensed / unsensed / bare, the surroundings', N, and
+    // its summary in `cgp info`
     assert_eq!(
         ds.array_info("contact_force_n").expect("account").shape[1..],
-        [3]
+        [4]
     );
     let info = common::cgp_json(&["info", "--data", arg(&one), "--json"]);
     let c = &info["contact"];
     assert_eq!(
         c["columns"],
-        serde_json::json!(["sensed_n", "unsensed_n", "bare_n"])
+        serde_json::json!(["sensed_n", "unsensed_n", "bare_n", "surroundings_n"])
     );
+    let share = c["surroundings_fraction"].as_f64().expect("surroundings share");
+    assert!((0.0..=1.0).contains(&share), "{c}");
     for key in ["steps_in_contact", "steps_sensed"] {
         let v = c[key].as_f64().expect("a share");
         assert!((0.0..=1.0).contains(&v), "{key}: {v}");

@@ -130,7 +130,12 @@ impl TactileSensor {
         match self {
             Self::Array(a) => {
                 let d = a.diagnostics();
-                vec![d.sensed_force_n, d.unsensed_force_n, d.bare_force_n]
+                vec![
+                    d.sensed_force_n,
+                    d.unsensed_force_n,
+                    d.bare_force_n,
+                    d.surroundings_force_n,
+                ]
             }
             Self::Digit360(d) => d.account(sim).to_vec(),
         }

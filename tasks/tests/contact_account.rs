@@ -31,7 +31,7 @@ fn check(task: &str) {
     let rec = rollout_demo(&mut demo_env, seed, false).expect("demo");
     env.reset(seed).expect("reset");
     let layout = env.env().target_layout().clone();
-    let (mut steps, mut touching, mut total_n) = (0, 0, 0.0);
+    let (mut steps, mut touching, mut total_n, mut surroundings_n) = (0, 0, 0.0, 0.0);
     for row in rec.target.chunks_exact(layout.dim()) {
         if *env.status() != Status::Running {
             break;
@@ -46,10 +46,21 @@ fn check(task: &str) {
                 .ok()
                 .is_some_and(|g| model.geom_bodyid()[g] != 0 && root(g) == robot_root)
         };
-        let mut want = 0.0;
+        // the static surroundings: the world body and bodies welded to it, not mocap
+        let fixed = |g: i32| {
+            usize::try_from(g).ok().is_some_and(|g| {
+                let b = model.geom_bodyid()[g] as usize;
+                b == 0 || (model.body_weldid()[b] == 0 && model.body_mocapid()[b] < 0)
+            })
+        };
+        let (mut want, mut want_fixed) = (0.0, 0.0);
         for (i, c) in sim.data().contact().iter().enumerate() {
             if robot(c.geom[0]) != robot(c.geom[1]) {
-                want += contact_force_world(sim, i).norm();
+                let f = contact_force_world(sim, i).norm();
+                want += f;
+                if fixed(c.geom[0]) || fixed(c.geom[1]) {
+                    want_fixed += f;
+                }
             }
         }
         let sensor = &env.sensors().expect("sensors").tactile;
@@ -60,6 +71,13 @@ fn check(task: &str) {
             "{account:?}"
         );
         let got: f64 = account.iter().sum();
+        let last = *account.last().expect("a column");
+        assert!(
+            (last - want_fixed).abs() <= 1e-9 * want_fixed.max(1.0),
+            "{task} step {steps}: surroundings_n is {last} N, the robot's contacts with the \
+             static world {want_fixed} N"
+        );
+        surroundings_n += last;
         assert!(
             (got - want).abs() <= 1e-9 * want.max(1.0),
             "{task} step {steps}: the account sums to {got} N, the robot's contacts to {want} N \
@@ -73,7 +91,10 @@ fn check(task: &str) {
         env.step(cgp_env::control::Target::from_action(&layout, &action).expect("valid"))
             .expect("steps");
     }
-    eprintln!("{task}: {steps} steps, {touching} touching, {total_n:.1} N in all");
+    eprintln!(
+        "{task}: {steps} steps, {touching} touching, {total_n:.1} N in all, \
+         {surroundings_n:.1} N on the surroundings"
+    );
     assert!(touching > 0, "{task}: the demo never touched anything");
 }
 

@@ -47,10 +47,12 @@ use layout::geom_pose;
 use query::Surface;
 use spread::{ContactOnSkin, Spread, WorldTaxel};
 
-/// Where the contact force on the hand went in the last [`TaxelArray::compute`]. The three
-/// force sums hold the contacts between the robot and anything else, each once; a
-/// contact between two robot geoms (a finger on a finger) goes to `self_force_n` instead,
-/// once per side (its taxels still feel it).
+/// Where the contact force on the hand went in the last [`TaxelArray::compute`]. The
+/// sensed, unsensed and bare sums hold the contacts between the robot and an object, and
+/// `surroundings_force_n` those with the static surroundings (the table:
+/// [`account::is_surroundings_geom`]), each contact once; a contact between two robot
+/// geoms (a finger on a finger) goes to `self_force_n` instead, once per side. The taxels
+/// feel every one of them.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct TactileDiagnostics {
     /// Sum of the force magnitudes of the contacts on the skin, N.
@@ -59,6 +61,9 @@ pub struct TactileDiagnostics {
     pub unsensed_force_n: f64,
     /// Sum of the force magnitudes of contacts on hand geoms that carry no skin, N.
     pub bare_force_n: f64,
+    /// Sum of the force magnitudes of contacts between the robot and the static
+    /// surroundings, on the skin or not, N.
+    pub surroundings_force_n: f64,
     /// Sum of the force magnitudes of contacts between two robot geoms, per side, N.
     pub self_force_n: f64,
     /// Contacts on the skin.
@@ -278,12 +283,20 @@ impl TaxelArray {
                 let f1 = *force.get_or_insert_with(|| contact_force_world(sim, i));
                 let on_geom = if s == 1 { f1 } else { -f1 };
                 let self_contact = matches!(other, Surface::Geom(g) if self.hand_geom.get(g).copied().unwrap_or(false));
-                if self_contact {
-                    self.diagnostics.self_force_n += on_geom.norm();
-                }
+                let d = &mut self.diagnostics;
+                // the account's column of this contact (none for a self-contact)
+                let column = if self_contact {
+                    d.self_force_n += on_geom.norm();
+                    None
+                } else if matches!(other, Surface::Geom(g) if account::is_surroundings_geom(sim, g)) {
+                    d.surroundings_force_n += on_geom.norm();
+                    None
+                } else {
+                    Some(())
+                };
                 let Some(region) = region else {
-                    if !self_contact {
-                        self.diagnostics.bare_force_n += on_geom.norm();
+                    if column.is_some() {
+                        d.bare_force_n += on_geom.norm();
                     }
                     continue;
                 };
@@ -294,7 +307,7 @@ impl TaxelArray {
                     mu: contact.friction[0],
                     other,
                 };
-                self.spread(sim, region, i, &skin_contact, on_geom, self_contact);
+                self.spread(sim, region, i, &skin_contact, on_geom, column.is_some());
             }
         }
         self.project(sim);
@@ -302,8 +315,8 @@ impl TaxelArray {
         &self.output
     }
 
-    /// Adds `force` (on the region's geom, world) to the region's taxels, or to the
-    /// unsensed total when the contact is off the skin.
+    /// Adds `force` (on the region's geom, world) to the region's taxels, and, for a
+    /// hand–object contact (`with_object`), to the sensed or the unsensed total.
     fn spread(
         &mut self,
         sim: &Sim,
@@ -311,7 +324,7 @@ impl TaxelArray {
         contact: usize,
         at: &ContactOnSkin,
         force: Vector3<f64>,
-        self_contact: bool,
+        with_object: bool,
     ) {
         let r = &self.layout.regions[region];
         if self.world_taxels[region].is_empty() {
@@ -351,13 +364,13 @@ impl TaxelArray {
         });
         let d = &mut self.diagnostics;
         if !sensed {
-            if !self_contact {
+            if with_object {
                 d.unsensed_force_n += force.norm();
             }
             d.unsensed_contacts += 1;
             return;
         }
-        if !self_contact {
+        if with_object {
             d.sensed_force_n += force.norm();
         }
         d.sensed_contacts += 1;

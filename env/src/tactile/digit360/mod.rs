@@ -237,8 +237,9 @@ impl Digit360Array {
     }
 
     /// The force of the robot's contacts in the current state, N, by
-    /// [`super::account::DIGIT360_ACCOUNT`]: each dome's, then the rest of the robot's
-    /// (each contact's `|f|` once; contacts between two robot geoms are not counted).
+    /// [`super::account::DIGIT360_ACCOUNT`]: each dome's and the rest of the robot's
+    /// against objects, then everything against the static surroundings (each contact's
+    /// `|f|` once; contacts between two robot geoms are not counted).
     pub fn account(&self, sim: &Sim) -> [f64; super::account::DIGIT360_ACCOUNT.len()] {
         let mut out = [0.0; super::account::DIGIT360_ACCOUNT.len()];
         let robot = |g: i32| {
@@ -251,12 +252,21 @@ impl Digit360Array {
             if r0 == r1 {
                 continue;
             }
-            let g = if r0 { c.geom[0] } else { c.geom[1] };
-            let column = self
-                .sensors
-                .iter()
-                .position(|s| i32::try_from(s.gel.index()).is_ok_and(|gel| gel == g))
-                .unwrap_or(out.len() - 1);
+            let (g, other) = if r0 {
+                (c.geom[0], c.geom[1])
+            } else {
+                (c.geom[1], c.geom[0])
+            };
+            let surroundings = usize::try_from(other)
+                .is_ok_and(|o| super::account::is_surroundings_geom(sim, o));
+            let column = if surroundings {
+                out.len() - 1
+            } else {
+                self.sensors
+                    .iter()
+                    .position(|s| i32::try_from(s.gel.index()).is_ok_and(|gel| gel == g))
+                    .unwrap_or(out.len() - 2)
+            };
             out[column] += super::contact_force_world(sim, i).norm();
         }
         out
