@@ -57,10 +57,11 @@ impl ContactStats {
              {:.1} % of steps (MuJoCo), sensed on {:.1} %{}",
             self.sensed_fraction
                 .map_or("none".to_owned(), |f| format!("{:.1} %", 100.0 * f)),
-            self.surroundings_fraction.map_or(String::new(), |f| format!(
-                " ({:.1} % of all the robot's contact force is on the surroundings)",
-                100.0 * f
-            )),
+            self.surroundings_fraction
+                .map_or(String::new(), |f| format!(
+                    " ({:.1} % of all the robot's contact force is on the surroundings)",
+                    100.0 * f
+                )),
             100.0 * self.steps_in_contact,
             100.0 * self.steps_sensed,
             self.taxels_ever_lit

@@ -80,7 +80,9 @@ fn one_and_two_workers_write_byte_identical_datasets() {
         c["columns"],
         serde_json::json!(["sensed_n", "unsensed_n", "bare_n", "surroundings_n"])
     );
-    let share = c["surroundings_fraction"].as_f64().expect("surroundings share");
+    let share = c["surroundings_fraction"]
+        .as_f64()
+        .expect("surroundings share");
     assert!((0.0..=1.0).contains(&share), "{c}");
     for key in ["steps_in_contact", "steps_sensed"] {
         let v = c[key].as_f64().expect("a share");

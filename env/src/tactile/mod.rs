@@ -288,7 +288,8 @@ impl TaxelArray {
                 let column = if self_contact {
                     d.self_force_n += on_geom.norm();
                     None
-                } else if matches!(other, Surface::Geom(g) if account::is_surroundings_geom(sim, g)) {
+                } else if matches!(other, Surface::Geom(g) if account::is_surroundings_geom(sim, g))
+                {
                     d.surroundings_force_n += on_geom.norm();
                     None
                 } else {

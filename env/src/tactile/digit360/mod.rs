@@ -257,8 +257,8 @@ impl Digit360Array {
             } else {
                 (c.geom[1], c.geom[0])
             };
-            let surroundings = usize::try_from(other)
-                .is_ok_and(|o| super::account::is_surroundings_geom(sim, o));
+            let surroundings =
+                usize::try_from(other).is_ok_and(|o| super::account::is_surroundings_geom(sim, o));
             let column = if surroundings {
                 out.len() - 1
             } else {
