@@ -39,6 +39,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use cgp_policy::methods::{METHODS, Method};
 use cgp_policy::profile::PAPER_N_ACTION_STEPS;
+use cgp_policy::run_info::DatasetOrigin;
 use serde::{Deserialize, Serialize};
 
 use crate::dataset_io::{COLLECTION_ATTR, CollectReport};
@@ -113,6 +114,10 @@ pub struct Cell {
     pub profile: String,
     /// Training steps of the last evaluated checkpoint.
     pub last_step: u64,
+    /// Demos in the dataset it trained on (the demonstrator's: its successes); `None` when
+    /// the eval folder keeps no record of its training run.
+    #[serde(default)]
+    pub demos: Option<usize>,
     /// Failures by kind.
     pub failures: BTreeMap<String, u64>,
     /// Where and when it was measured (absent for an eval written before provenance).
@@ -223,6 +228,7 @@ pub fn eval_cell(dir: &Path) -> anyhow::Result<(Cell, GroundingRow)> {
         reduced,
         profile: id.profile.clone(),
         last_step: id.checkpoints.last().map_or(0, |c| c.step),
+        demos: training_demos(dir, Path::new(&id.run))?,
         failures: summary.failures.clone(),
         provenance,
         source: dir.display().to_string(),
@@ -233,6 +239,23 @@ pub fn eval_cell(dir: &Path) -> anyhow::Result<(Cell, GroundingRow)> {
         grounding: summary.grounding.clone(),
     };
     Ok((cell, row))
+}
+
+/// The demo count of the dataset an eval's run trained on: from the training record kept
+/// beside the eval (`train/dataset.json`, `scripts/keep_result.sh`; for a training-starts
+/// eval kept inside its held-out eval's folder, the one beside that), else from the run
+/// folder the eval names, if it is still there.
+fn training_demos(dir: &Path, run: &Path) -> anyhow::Result<Option<usize>> {
+    let beside_parent = dir.parent().map(|p| p.join("train"));
+    for folder in [Some(dir.join("train")), beside_parent, Some(run.to_owned())]
+        .into_iter()
+        .flatten()
+    {
+        if let Some(origin) = DatasetOrigin::read(&folder).map_err(anyhow::Error::msg)? {
+            return Ok(Some(origin.episodes));
+        }
+    }
+    Ok(None)
 }
 
 /// The demonstrator's cell from a collected dataset's report (the dataset, or its `cgp info
@@ -292,6 +315,7 @@ pub fn demonstrator_cell(path: &Path) -> anyhow::Result<Cell> {
         reduced: false,
         profile: String::new(),
         last_step: 0,
+        demos: Some(report.successes as usize),
         failures: report.failure_kinds.clone(),
         provenance: None,
         source: path.display().to_string(),

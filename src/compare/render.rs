@@ -56,7 +56,11 @@ fn cell_text(cell: &Cell, machines: &[String]) -> String {
         cell.protocol
     );
     if !cell.profile.is_empty() {
-        let _ = write!(s, "<br>{} profile, step {}", cell.profile, cell.last_step);
+        let _ = write!(s, "<br>{} profile, ", cell.profile);
+        if let Some(n) = cell.demos {
+            let _ = write!(s, "{n} demos, ");
+        }
+        let _ = write!(s, "step {}", cell.last_step);
     }
     if let Some(p) = &cell.provenance {
         let m = machines
@@ -95,10 +99,12 @@ pub fn markdown(c: &Comparison) -> String {
         "Each cell: the mean success rate over the evaluated checkpoints (the paper's figure), \
          the 95 % Wilson interval of all its rollouts in brackets, successes/rollouts, the \
          protocol (checkpoints × rollouts per checkpoint; the paper's is 5 × 50, fewer is \
-         marked reduced), the training profile and the last evaluated checkpoint's step, \
-         then the date (UTC), commit and machine of the eval. The \
+         marked reduced; a T_a other than the paper's 8 is named), the training profile, \
+         the demos it trained on (the paper's counts: {}) and the last evaluated \
+         checkpoint's step, then the date (UTC), commit and machine of the eval. The \
          demonstrator row is the scripted demonstrator's success over its collection \
-         attempts.\n"
+         attempts.\n",
+        paper_demo_counts()
     );
     header(&mut s, "method", &c.tasks);
     for row in &c.rows {
@@ -266,11 +272,24 @@ fn field(text: &str) -> String {
     }
 }
 
+/// "box-flip 60, egg 100, …": each registered task's demo count in the paper.
+fn paper_demo_counts() -> String {
+    cgp_tasks::task_names()
+        .into_iter()
+        .filter_map(|t| {
+            cgp_tasks::task_spec(t)
+                .ok()
+                .map(|spec| format!("{t} {}", spec.demo_episodes))
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The CSV table: one line per cell.
 pub fn csv(c: &Comparison) -> String {
     let mut s = String::from(
         "task,row,rate,ci95_low,ci95_high,successes,episodes,checkpoints,\
-         episodes_per_checkpoint,protocol,reduced,profile,last_step,date_utc,commit,machine,source\n",
+         episodes_per_checkpoint,protocol,reduced,profile,demos,last_step,date_utc,commit,machine,source\n",
     );
     for cell in &c.cells {
         let p = cell.provenance.as_ref();
@@ -287,6 +306,7 @@ pub fn csv(c: &Comparison) -> String {
             cell.protocol.clone(),
             cell.reduced.to_string(),
             cell.profile.clone(),
+            cell.demos.map_or(String::new(), |n| n.to_string()),
             cell.last_step.to_string(),
             p.map_or(String::new(), |p| p.date_utc.clone()),
             p.map_or(String::new(), |p| p.commit.clone()),

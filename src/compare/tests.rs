@@ -263,3 +263,22 @@ fn a_cell_names_a_t_a_other_than_the_papers() {
         ("5 × 20, reduced, T_a = 2".to_owned(), true)
     );
 }
+
+#[test]
+fn a_cell_says_how_many_demos_its_run_trained_on() {
+    let root = scratch("demos");
+    let held_out = eval_dir(&root, "egg", "dp-vm", 20, &[4], None);
+    let before = compare(std::slice::from_ref(&held_out), &[]).expect("compares");
+    assert_eq!(before.cell("egg", "dp-vm").expect("cell").demos, None);
+    // the training record kept beside the eval (scripts/keep_result.sh)
+    std::fs::create_dir_all(held_out.join("train")).expect("dir");
+    std::fs::write(
+        held_out.join("train").join("dataset.json"),
+        r#"{"path":"/tmp/egg300","task":"egg","robot":"ur5e_dg5f","seed":0,"episodes":300,"episode_seeds":[]}"#,
+    )
+    .expect("dataset.json");
+    let c = compare(&[held_out], &[]).expect("compares");
+    assert_eq!(c.cell("egg", "dp-vm").expect("cell").demos, Some(300));
+    let md = render::markdown(&c);
+    assert!(md.contains("cpu profile, 300 demos, step 100"), "{md}");
+}
