@@ -1,7 +1,10 @@
 //! The contact account (`TactileSensor::account`, stored as `data/contact_force_n`) holds
 //! every robot contact's force exactly once: at every step of a demo its columns sum to
 //! the magnitudes of MuJoCo's contact forces between a robot geom and anything else,
-//! summed independently here, on a taxel-array task and on both Digit360 tasks' robot.
+//! summed independently here, on a taxel-array task and on both Digit360 tasks' robot,
+//! and the static surroundings' column holds exactly the contacts with the world and the
+//! bodies welded to it. The egg's taxels feel at least 80 % of its demos' hand–object
+//! force (box-flip's and dish-wipe's do not yet: issue 28).
 
 use cgp_env::ids::GeomId;
 use cgp_env::observation::CameraConfig;
@@ -106,4 +109,50 @@ fn the_taxel_array_account_holds_every_contact_once() {
 #[test]
 fn the_digit360_account_holds_every_contact_once() {
     check("box-flip-allegro");
+}
+
+/// The share of the hand–object contact force the tactile sensor felt, over `demos` seeded
+/// demos of `task` (`Σ sensing columns / Σ object columns` of the stored account).
+fn hand_object_sensed_share(task: &str, demos: u64) -> f64 {
+    let options = TaskEnvOptions {
+        camera: Some(CameraConfig {
+            height: 24,
+            width: 32,
+        }),
+        control: None,
+    };
+    let mut env = TaskEnv::new(task, &options).expect("env");
+    let layout = env.sensors().expect("sensors").tactile.account_layout();
+    let names: Vec<&str> = layout.fields().iter().map(|f| f.name).collect();
+    let (mut felt, mut on_objects) = (0.0, 0.0);
+    for e in 0..demos {
+        let rec = rollout_demo(&mut env, episode_seed(7, e), true).expect("demo");
+        for row in rec.contact_force_n.chunks_exact(names.len()) {
+            for (name, &v) in names.iter().zip(row) {
+                if cgp_env::tactile::account::is_sensing(name) {
+                    felt += f64::from(v);
+                }
+                if !cgp_env::tactile::account::is_surroundings(name) {
+                    on_objects += f64::from(v);
+                }
+            }
+        }
+    }
+    assert!(
+        on_objects > 0.0,
+        "{task}: no hand–object contact in {demos} demos"
+    );
+    felt / on_objects
+}
+
+/// Issue 28's first acceptance figure, on the DG-5F task whose demonstrator touches with
+/// the skin: the taxels feel at least 80 % of the hand–object force of its demos.
+#[test]
+fn the_egg_demos_taxels_sense_most_of_the_hand_object_force() {
+    let share = hand_object_sensed_share("egg", 3);
+    eprintln!(
+        "egg: {:.1} % of the hand–object force sensed",
+        100.0 * share
+    );
+    assert!(share >= 0.8, "egg: {share}");
 }
