@@ -16,7 +16,7 @@ const Y_TOP_PCT: f64 = 150.0;
 
 /// A row's bar colour: CGP, DP-VT, DP-VM, the demonstrator.
 fn colour(row: &str) -> RGBColor {
-    match row {
+    match super::row_base(row) {
         "cgp" => RGBColor(31, 119, 180),
         "dp-vt" => RGBColor(255, 127, 14),
         "dp-vm" => RGBColor(44, 160, 44),

@@ -69,6 +69,16 @@ pub const INFERENCE_PNG: &str = "inference.png";
 /// The row label of the scripted demonstrator.
 pub const DEMONSTRATOR: &str = "demonstrator";
 
+/// Between a row's name and its demo count, in a comparison that holds one method (or the
+/// demonstrator) at several demo counts on one task: `DP-S · 300 demos`.
+pub const DEMOS_SEP: &str = " · ";
+
+/// A row key without its demo count ([`DEMOS_SEP`]) and without [`TRAINING_STARTS`].
+pub fn row_base(row: &str) -> &str {
+    let row = row.strip_suffix(TRAINING_STARTS).unwrap_or(row);
+    row.split(DEMOS_SEP).next().unwrap_or(row)
+}
+
 /// The suffix of a method's row of rollouts from its training demos.
 pub const TRAINING_STARTS: &str = " (training starts)";
 
@@ -379,14 +389,16 @@ pub fn compare(evals: &[PathBuf], demos: &[PathBuf]) -> anyhow::Result<Compariso
     let add = |cell: Cell, cells: &mut Vec<Cell>| -> anyhow::Result<()> {
         if let Some(other) = cells
             .iter()
-            .find(|c| c.task == cell.task && c.method == cell.method)
+            .find(|c| c.task == cell.task && c.method == cell.method && c.demos == cell.demos)
         {
             bail!(
-                "{} and {} are both {} on {}; give one per task and method",
+                "{} and {} are both {} on {}{}; give one per task, method and demo count",
                 other.source,
                 cell.source,
                 cell.method,
-                cell.task
+                cell.task,
+                cell.demos
+                    .map_or(String::new(), |n| format!(" with {n} demos"))
             );
         }
         cells.push(cell);
@@ -400,6 +412,7 @@ pub fn compare(evals: &[PathBuf], demos: &[PathBuf]) -> anyhow::Result<Compariso
     for path in demos {
         add(demonstrator_cell(path)?, &mut cells)?;
     }
+    name_demo_counts(&mut cells);
     let tasks: Vec<String> = cgp_tasks::task_names()
         .into_iter()
         .filter(|t| cells.iter().any(|c| c.task == *t))
@@ -407,21 +420,27 @@ pub fn compare(evals: &[PathBuf], demos: &[PathBuf]) -> anyhow::Result<Compariso
         .collect();
     // methods in registry order; within one, its report names (what it saw) in order,
     // each held out first and then from its training starts
-    let mut keys: Vec<(usize, &str, bool, &str)> = cells
+    // (a row named with its demo count: by that count, as a number)
+    let mut keys: Vec<(usize, &str, usize, bool, &str)> = cells
         .iter()
         .filter_map(|c| {
-            let m = METHODS.iter().position(|m| m.name() == c.method_id)?;
-            let demos = c.method.ends_with(TRAINING_STARTS);
-            let base = c.method.strip_suffix(TRAINING_STARTS).unwrap_or(&c.method);
-            Some((m, base, demos, c.method.as_str()))
+            let m = if c.method_id.is_empty() {
+                METHODS.len()
+            } else {
+                METHODS.iter().position(|m| m.name() == c.method_id)?
+            };
+            let starts = c.method.ends_with(TRAINING_STARTS);
+            let count = if c.method.contains(DEMOS_SEP) {
+                c.demos.unwrap_or(0)
+            } else {
+                0
+            };
+            Some((m, row_base(&c.method), count, starts, c.method.as_str()))
         })
         .collect();
     keys.sort_unstable();
     keys.dedup();
-    let mut rows: Vec<String> = keys.into_iter().map(|k| k.3.to_owned()).collect();
-    if cells.iter().any(|c| c.method == DEMONSTRATOR) {
-        rows.push(DEMONSTRATOR.to_owned());
-    }
+    let rows: Vec<String> = keys.into_iter().map(|k| k.4.to_owned()).collect();
     let order = |task: &str, method: &str| {
         (
             tasks.iter().position(|t| t == task),
@@ -437,6 +456,29 @@ pub fn compare(evals: &[PathBuf], demos: &[PathBuf]) -> anyhow::Result<Compariso
         grounding,
         inference: None,
     })
+}
+
+/// Where one row holds cells of several demo counts on one task, every cell of that row
+/// is named with its count (`DP-S · 300 demos`), so that each count gets a row of its own.
+fn name_demo_counts(cells: &mut [Cell]) {
+    let mut split: Vec<String> = Vec::new();
+    for (i, a) in cells.iter().enumerate() {
+        let clash = cells[..i]
+            .iter()
+            .any(|b| b.task == a.task && b.method == a.method && b.demos != a.demos);
+        if clash && !split.contains(&a.method) {
+            split.push(a.method.clone());
+        }
+    }
+    for c in cells.iter_mut().filter(|c| split.contains(&c.method)) {
+        let n = c
+            .demos
+            .map_or_else(|| "? demos".to_owned(), |n| format!("{n} demos"));
+        c.method = match c.method.strip_suffix(TRAINING_STARTS) {
+            Some(base) => format!("{base}{DEMOS_SEP}{n}{TRAINING_STARTS}"),
+            None => format!("{}{DEMOS_SEP}{n}", c.method),
+        };
+    }
 }
 
 /// Writes the comparison's files into `out` (created if missing); returns their paths.

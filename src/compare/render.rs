@@ -23,7 +23,10 @@ pub fn row_label(row: &str) -> String {
         "DP-ST" => "DP, object state + touch (DP-ST)".to_owned(),
         "DP-S" => "DP, object state (DP-S)".to_owned(),
         DEMONSTRATOR => "Scripted demonstrator (reference)".to_owned(),
-        other => other.to_owned(),
+        other => match other.split_once(super::DEMOS_SEP) {
+            Some((base, count)) => format!("{}, {count}", row_label(base)),
+            None => other.to_owned(),
+        },
     }
 }
 
@@ -68,7 +71,7 @@ fn cell_text(cell: &Cell, machines: &[String]) -> String {
             .position(|m| *m == p.machine)
             .map_or(0, |i| i + 1);
         let _ = write!(s, "<br>{} · {} · M{m}", p.date_utc, p.commit);
-    } else if cell.method != DEMONSTRATOR {
+    } else if !cell.method_id.is_empty() {
         s.push_str("<br>(no provenance)");
     }
     s

@@ -282,3 +282,45 @@ fn a_cell_says_how_many_demos_its_run_trained_on() {
     let md = render::markdown(&c);
     assert!(md.contains("cpu profile, 300 demos, step 100"), "{md}");
 }
+
+/// An eval made by [`eval_dir`] under `root`, trained (by its kept record) on `demos`.
+fn eval_with_demos(root: &Path, successes: usize, demos: usize) -> PathBuf {
+    let dir = eval_dir(root, "egg", "dp-vm", 20, &[successes], None);
+    std::fs::create_dir_all(dir.join("train")).expect("dir");
+    let origin = format!(
+        r#"{{"path":"/tmp/egg{demos}","task":"egg","robot":"ur5e_dg5f","seed":0,"episodes":{demos},"episode_seeds":[]}}"#
+    );
+    std::fs::write(dir.join("train").join("dataset.json"), origin).expect("dataset.json");
+    dir
+}
+
+#[test]
+fn one_method_at_several_demo_counts_gets_a_row_per_count() {
+    let root = scratch("demo-sweep");
+    let evals = vec![
+        eval_with_demos(&root.join("300"), 12, 300),
+        eval_with_demos(&root.join("60"), 4, 60),
+        eval_with_demos(&root.join("100"), 8, 100),
+    ];
+    let c = compare(&evals, &[]).expect("compares");
+    assert_eq!(
+        c.rows,
+        ["dp-vm · 60 demos", "dp-vm · 100 demos", "dp-vm · 300 demos"],
+        "by count, as a number"
+    );
+    assert_eq!(
+        c.cell("egg", "dp-vm · 100 demos").expect("cell").successes,
+        8
+    );
+    let md = render::markdown(&c);
+    assert!(md.contains("| Visuomotor DP (dp-vm), 300 demos |"), "{md}");
+    // one count twice is refused, naming both folders and the count
+    let again = eval_with_demos(&root.join("100b"), 9, 100);
+    let err = compare(&[evals[2].clone(), again], &[])
+        .expect_err("two of one count")
+        .to_string();
+    assert!(
+        err.contains("with 100 demos") && err.contains("100b"),
+        "{err}"
+    );
+}
