@@ -20,8 +20,8 @@ fn hand_geom(task: &str) -> &'static str {
     }
 }
 
-fn check(task: &str) {
-    let mut demo_env = TaskEnv::new(task, &TaskEnvOptions::default()).expect("env");
+/// `task`'s environment with its sensors (small cameras: only the tactile stream is read).
+fn sensing_env(task: &str) -> TaskEnv {
     let options = TaskEnvOptions {
         camera: Some(CameraConfig {
             height: 24,
@@ -29,7 +29,12 @@ fn check(task: &str) {
         }),
         control: None,
     };
-    let mut env = TaskEnv::new(task, &options).expect("env");
+    TaskEnv::new(task, &options).expect("env")
+}
+
+fn check(task: &str) {
+    let mut demo_env = TaskEnv::new(task, &TaskEnvOptions::default()).expect("env");
+    let mut env = sensing_env(task);
     let seed = episode_seed(3, 0);
     let rec = rollout_demo(&mut demo_env, seed, false).expect("demo");
     env.reset(seed).expect("reset");
@@ -114,14 +119,7 @@ fn the_digit360_account_holds_every_contact_once() {
 /// The share of the hand–object contact force the tactile sensor felt, over `demos` seeded
 /// demos of `task` (`Σ sensing columns / Σ object columns` of the stored account).
 fn hand_object_sensed_share(task: &str, demos: u64) -> f64 {
-    let options = TaskEnvOptions {
-        camera: Some(CameraConfig {
-            height: 24,
-            width: 32,
-        }),
-        control: None,
-    };
-    let mut env = TaskEnv::new(task, &options).expect("env");
+    let mut env = sensing_env(task);
     let layout = env.sensors().expect("sensors").tactile.account_layout();
     let names: Vec<&str> = layout.fields().iter().map(|f| f.name).collect();
     let (mut felt, mut on_objects) = (0.0, 0.0);
