@@ -152,6 +152,7 @@ mod tests {
             fit: fit.then(|| FitRecord {
                 loss_by_t: vec![(0, 0.1 / step as f64), (99, 0.2 / step as f64)],
                 sample_error: 0.5 / step as f64,
+                sample_error_state: None,
                 sample_change: 0.05,
                 data_change: 0.04,
             }),

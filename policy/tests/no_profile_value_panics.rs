@@ -143,6 +143,12 @@ fn edits() -> Vec<(&'static str, Edit)> {
     );
     values(
         &mut out,
+        "diffusion.latent_loss_weight",
+        |p| &mut p.diffusion.latent_loss_weight,
+        vec![0.0, -1.0, f64::NAN, f64::INFINITY, 0.1],
+    );
+    values(
+        &mut out,
         "unet.down_dims",
         |p| &mut p.unet.down_dims,
         vec![vec![], vec![0], vec![8], vec![8, 0], vec![8, 8, 8, 8, 8]],

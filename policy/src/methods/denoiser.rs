@@ -52,6 +52,14 @@ pub enum DenoiserError {
         /// The trajectory width.
         width: usize,
     },
+    /// Loss weights that are not one per channel.
+    #[error("{got} loss weights for a trajectory {width} channels wide")]
+    Weights {
+        /// How many were given.
+        got: usize,
+        /// The trajectory width.
+        width: usize,
+    },
 }
 
 /// Sizes of a [`Denoiser`].
@@ -224,7 +232,33 @@ impl Denoiser {
         scheduler: &NoiseScheduler,
         noise: &mut SplitMix64,
     ) -> Result<Tensor<1>, DenoiserError> {
+        self.weighted_loss(obs, y0, t, scheduler, noise, None)
+    }
+
+    /// [`Self::loss`] with each channel's squared error weighted: `weights` holds one
+    /// weight per channel of Y, with a mean of 1 (so all ones is [`Self::loss`]).
+    ///
+    /// # Shapes
+    /// - `y0`: `[batch, T, width]`, `t`: `batch` steps, `weights`: `width` → `[1]`.
+    ///
+    /// # Errors
+    /// [`DenoiserError`] for a bad shape or step, or weights of the wrong length.
+    pub fn weighted_loss(
+        &self,
+        obs: ObsBatch,
+        y0: Tensor<3>,
+        t: &[usize],
+        scheduler: &NoiseScheduler,
+        noise: &mut SplitMix64,
+        weights: Option<&[f32]>,
+    ) -> Result<Tensor<1>, DenoiserError> {
         let dims = y0.dims();
+        if let Some(w) = weights.filter(|w| w.len() != self.width) {
+            return Err(DenoiserError::Weights {
+                got: w.len(),
+                width: self.width,
+            });
+        }
         if dims[1] != self.horizon || dims[2] != self.width || t.len() != dims[0] {
             return Err(DenoiserError::Trajectory {
                 got: dims.to_vec(),
@@ -243,7 +277,14 @@ impl Denoiser {
             Tensor::<1>::from_floats(steps.as_slice(), &device),
             cond,
         );
-        Ok((pred - target).powf_scalar(2.0).mean())
+        let squared = (pred - target).powf_scalar(2.0);
+        Ok(match weights {
+            None => squared.mean(),
+            Some(w) => {
+                let w = Tensor::<1>::from_floats(w, &device).reshape([1, 1, self.width]);
+                (squared * w).mean()
+            }
+        })
     }
 
     /// Samples trajectories with the scheduler's DDIM steps from the device's seeded noise.

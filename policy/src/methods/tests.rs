@@ -252,3 +252,89 @@ fn reports_name_what_a_method_saw_and_the_keys_follow() {
     assert!(!keys.contains(&cgp_data::OBJECT_STATE.to_owned()));
     assert_eq!(keys.iter().filter(|k| k.ends_with("_image")).count(), 2);
 }
+
+/// CGP's latent loss weight: unit weights give the plain loss, the loss is linear in the
+/// weights channel by channel, a wrong number of weights is named (not a panic), and
+/// `latent_loss_weights` has a mean of 1 and the asked ratio.
+#[test]
+fn weighted_loss_weights_each_channel() {
+    use crate::train::run::latent_loss_weights;
+    let device = Device::flex();
+    let scheduler = NoiseScheduler::new(NoiseSchedulerConfig::new()).expect("schedule");
+    let net = config(Method::Cgp, 27, false).init(&device).expect("init");
+    let width = net.width();
+    let y = Tensor::<3>::random([B, 16, width], Distribution::Uniform(-1.0, 1.0), &device);
+    let fixed = obs(
+        &device,
+        27,
+        Some(TactileBatch::Array(Tensor::zeros(
+            [B, T_O, 748, 3],
+            &device,
+        ))),
+    );
+    let o = || fixed.clone();
+    let loss = |w: Option<&[f32]>| -> f32 {
+        net.weighted_loss(
+            o(),
+            y.clone(),
+            &[3, 90],
+            &scheduler,
+            &mut crate::rng::SplitMix64::new(3),
+            w,
+        )
+        .expect("loss")
+        .into_scalar()
+    };
+    let plain = loss(None);
+    let ones = vec![1.0; width];
+    assert!(
+        (loss(Some(&ones)) - plain).abs() <= 1e-6 * plain,
+        "unit weights"
+    );
+    // scaled weights scale the loss; one channel's weight gives that channel's error, and
+    // the channels' errors add up to the whole (the loss is linear in the weights)
+    let threes = vec![3.0; width];
+    assert!(
+        (loss(Some(&threes)) - 3.0 * plain).abs() <= 1e-5 * plain,
+        "scaled weights"
+    );
+    let one_hot = |c: usize| -> Vec<f32> {
+        (0..width)
+            .map(|i| if i == c { width as f32 } else { 0.0 })
+            .collect()
+    };
+    let per_channel: Vec<f32> = (0..width).map(|c| loss(Some(&one_hot(c)))).collect();
+    let sum: f32 = per_channel.iter().sum::<f32>() / width as f32;
+    assert!((sum - plain).abs() <= 1e-4 * plain, "{sum} against {plain}");
+    assert!(
+        (per_channel[0] - per_channel[1]).abs() > 1e-3 * plain,
+        "two channels' errors coincide: {:?}",
+        &per_channel[..2]
+    );
+    let err = net
+        .weighted_loss(
+            o(),
+            y.clone(),
+            &[3, 90],
+            &scheduler,
+            &mut crate::rng::SplitMix64::new(3),
+            Some(&[1.0; 3]),
+        )
+        .expect_err("three weights");
+    assert!(
+        err.to_string()
+            .contains(&format!("3 loss weights for a trajectory {width}")),
+        "{err}"
+    );
+
+    assert_eq!(latent_loss_weights(27, 32, 1.0), None);
+    let w = latent_loss_weights(27, 32, 0.1).expect("weights");
+    assert_eq!(w.len(), 59);
+    let mean = w.iter().map(|&v| f64::from(v)).sum::<f64>() / 59.0;
+    assert!((mean - 1.0).abs() < 1e-6, "mean {mean}");
+    assert!(
+        (f64::from(w[58] / w[0]) - 0.1).abs() < 1e-6,
+        "ratio {}",
+        w[58] / w[0]
+    );
+}

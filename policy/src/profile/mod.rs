@@ -18,6 +18,11 @@ const fn default_shards() -> usize {
     1
 }
 
+/// `diffusion.latent_loss_weight` of a profile that does not set it: the plain MSE.
+const fn default_latent_loss_weight() -> f64 {
+    1.0
+}
+
 /// The built-in `paper` profile (diffusion_policy / paper sizes).
 pub const PAPER_TOML: &str = include_str!("../../profiles/paper.toml");
 /// The built-in `cpu` profile (about an hour of training on 2 cores).
@@ -164,6 +169,12 @@ pub struct DiffusionProfile {
     /// profile written before the setting existed predicted ε, and reads so.
     #[serde(default)]
     pub prediction: Prediction,
+    /// CGP only: the weight of Y's tactile-latent channels in the diffusion loss, against
+    /// 1 for its state channels. The weights are scaled to a mean of 1 over the channels,
+    /// so 1 (the default, the paper's) is the plain MSE over Y = [x, h]; below 1 the
+    /// U-Net's capacity goes to the states, which the mapping turns into targets.
+    #[serde(default = "default_latent_loss_weight")]
+    pub latent_loss_weight: f64,
 }
 
 /// ConditionalUnet1D sizes.

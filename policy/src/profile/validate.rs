@@ -102,6 +102,7 @@ impl Profile {
                 format!("{} is not in 1..={}", d.inference_steps, d.train_timesteps),
             );
         }
+        positive("diffusion.latent_loss_weight", d.latent_loss_weight)?;
         Ok(())
     }
 

@@ -33,10 +33,16 @@ pub struct LossRecord {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FitRecord {
     /// `[t, loss]` pairs: the training objective at diffusion step t (every window at the
-    /// same t, fixed noise).
+    /// same t, fixed noise), unweighted: for CGP the plain MSE over Y even where its
+    /// training weights the latents (`diffusion.latent_loss_weight`), so that runs with
+    /// different weights compare.
     pub loss_by_t: Vec<(usize, f64)>,
     /// Mean |sample − data| of one DDIM sample per window from fixed noise.
     pub sample_error: f64,
+    /// CGP: the same over the state channels x of Y alone (the mapping turns them into
+    /// targets); absent for the baselines and in logs written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sample_error_state: Option<f64>,
     /// The sample's mean |row r+1 − row r|.
     pub sample_change: f64,
     /// The data's mean |row r+1 − row r|.

@@ -13,6 +13,7 @@
 //! targets. Every checkpoint holds every part trained so far, so the newest one alone
 //! resumes the run bit-exactly, in whichever stage it stopped.
 
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -613,6 +614,32 @@ pub struct DenoiserLoss<'a> {
     schedule: NoiseScheduler,
     pipeline: ImagePipeline,
     timesteps: usize,
+    /// CGP: the channel weights of Y = [x, h] ([`latent_loss_weights`]); `None` for the
+    /// plain MSE.
+    weights: Option<Vec<f32>>,
+    /// CGP: the state channels of Y, whose sample error the fit reports on its own.
+    state_channels: Option<usize>,
+}
+
+/// The per-channel loss weights of CGP's Y = [x, h]: 1 for each of the `state_dim` state
+/// channels, `latent_weight` for each of the `latent_dim` latents, scaled to a mean of 1.
+/// `None` when `latent_weight` is 1 (the plain MSE, computed as such).
+pub fn latent_loss_weights(
+    state_dim: usize,
+    latent_dim: usize,
+    latent_weight: f64,
+) -> Option<Vec<f32>> {
+    if latent_weight == 1.0 || latent_dim == 0 {
+        return None;
+    }
+    let width = (state_dim + latent_dim) as f64;
+    let scale = width / (state_dim as f64 + latent_dim as f64 * latent_weight);
+    let mut w = vec![scale as f32; state_dim];
+    w.extend(std::iter::repeat_n(
+        (latent_weight * scale) as f32,
+        latent_dim,
+    ));
+    Some(w)
 }
 
 impl<'a> DenoiserLoss<'a> {
@@ -627,6 +654,17 @@ impl<'a> DenoiserLoss<'a> {
         traj_key: &'a str,
         device: &Device,
     ) -> Result<Self, TrainError> {
+        let (weights, state_channels) = match &run.model {
+            MethodModel::Cgp(c) => (
+                latent_loss_weights(
+                    spec.state_dim,
+                    c.latent_dim(),
+                    run.profile.diffusion.latent_loss_weight,
+                ),
+                Some(spec.state_dim),
+            ),
+            MethodModel::Diffusion(_) => (None, None),
+        };
         Ok(Self {
             spec,
             seed,
@@ -635,6 +673,8 @@ impl<'a> DenoiserLoss<'a> {
             schedule: scheduler(&run.profile)?,
             pipeline: ImagePipeline::of_run(run),
             timesteps: run.profile.diffusion.train_timesteps,
+            weights,
+            state_channels,
         })
     }
 
@@ -656,16 +696,23 @@ impl<'a> DenoiserLoss<'a> {
             .map(|_| rng.below(self.timesteps))
             .collect();
         let mut noise = draw.rng(self.seed ^ NOISE_STREAM);
-        m.loss(obs, y0, &t, &self.schedule, &mut noise)
-            .map_err(|e| TrainError::Model {
-                stage: "diffusion",
-                reason: e.to_string(),
-            })
+        m.weighted_loss(
+            obs,
+            y0,
+            &t,
+            &self.schedule,
+            &mut noise,
+            self.weights.as_deref(),
+        )
+        .map_err(|e| TrainError::Model {
+            stage: "diffusion",
+            reason: e.to_string(),
+        })
     }
 
     /// The fit of `m` to the fixed training windows `batch` (centre-cropped): the
-    /// objective at each of [`FIT_TIMESTEPS`] (below J) and J − 1, and one DDIM sample per
-    /// window against the data. Draws from its own stream only.
+    /// objective, unweighted, at each of [`FIT_TIMESTEPS`] (below J) and J − 1, and one
+    /// DDIM sample per window against the data. Draws from its own stream only.
     ///
     /// # Errors
     /// [`TrainError`] naming a missing key or a batch that does not fit the model.
@@ -720,15 +767,14 @@ impl<'a> DenoiserLoss<'a> {
                 })
         };
         let (data, sample) = (values(y0)?, values(sample)?);
-        let sample_error = data
-            .iter()
-            .zip(&sample)
-            .map(|(d, s)| f64::from((d - s).abs()))
-            .sum::<f64>()
-            / data.len().max(1) as f64;
+        let sample_error = mean_abs_error(&data, &sample, width, 0..width);
+        let sample_error_state = self
+            .state_channels
+            .map(|sd| mean_abs_error(&data, &sample, width, 0..sd));
         Ok(FitRecord {
             loss_by_t,
             sample_error,
+            sample_error_state,
             sample_change: row_change(&sample, horizon, width),
             data_change: row_change(&data, horizon, width),
         })
@@ -737,6 +783,18 @@ impl<'a> DenoiserLoss<'a> {
 
 /// Diffusion steps at which [`DenoiserLoss::fit`] measures the objective (J − 1 is added).
 pub const FIT_TIMESTEPS: [usize; 4] = [0, 6, 12, 50];
+
+/// Mean |sample − data| over the channels `channels` of `[…, width]` rows.
+fn mean_abs_error(data: &[f32], sample: &[f32], width: usize, channels: Range<usize>) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (d, s) in data.chunks_exact(width).zip(sample.chunks_exact(width)) {
+        for (a, b) in d[channels.clone()].iter().zip(&s[channels.clone()]) {
+            sum += f64::from((a - b).abs());
+            n += 1;
+        }
+    }
+    sum / n.max(1) as f64
+}
 
 /// Mean |row r+1 − row r| of `[batch, horizon, width]` values.
 fn row_change(v: &[f32], horizon: usize, width: usize) -> f64 {
