@@ -19,9 +19,13 @@
 //!   stands the box up a step or two later than the demo, then, with no demo rows after
 //!   success to imitate, comes back and knocks it), 10/10 from the same demo recorded
 //!   with a 2 s tail (`cgp collect --tail-secs 2`). The rung's demos carry that tail.
+//! - CGP-S, box-flip, once the fingertip skin reached the pole: 2 / 10 after 1,000
+//!   diffusion steps and 5 / 10 after 2,000 (timeouts) with the plain MSE over its
+//!   Y = [x, h]; 10 / 10 after 2,000 once the latents weigh 0.1 in that loss
+//!   (`diffusion.latent_loss_weight`, now `cpu-state`'s).
 //!
-//! Box-flip and egg pass for all three methods and run in the suite (CGP-S on egg with
-//! 2,000 diffusion steps, [`cgp_steps`]). Box-flip-allegro does not yet (DP-ST 0 / 10;
+//! Box-flip and egg pass for all three methods and run in the suite (CGP-S with 2,000
+//! diffusion steps, [`CGP_STEPS`]). Box-flip-allegro does not yet (DP-ST 0 / 10;
 //! 8 / 10 with 2,000 steps; CGP-S's Digit360 VAE and mapping alone took 26 min beside
 //! other jobs): it is marked ignored with its figures, and runs with `cargo test
 //! --release --test memorisation -- --include-ignored`.
@@ -77,8 +81,9 @@ fn rung_profile(dir: &Path) -> PathBuf {
 /// CGP-S's diffusion steps: its joint trajectory (state and tactile latents) fits more
 /// slowly than an action window. Measured on egg: 8 / 10 after 1,000 steps (sample error
 /// 0.064), 10 / 10 after 2,000 (0.047); box-flip: 10 / 10 after 1,000 with the fingertip
-/// skin that stopped short of the pole, 2 / 10 after 1,000 once the skin reached it (the
-/// taxels then feel the pivot's presses).
+/// skin that stopped short of the pole, 2 / 10 after 1,000 and 5 / 10 after 2,000 once
+/// the skin reached it (the taxels then feel the pivot's presses), and 10 / 10 after
+/// 2,000 with `cpu-state`'s latent loss weight of 0.1 (egg 10 / 10 with it too).
 const CGP_STEPS: &str = "2000";
 
 /// Collects one demo of `task`, trains each of `methods` on it and rolls each out from the
@@ -171,16 +176,8 @@ fn rung(task: &str, methods: &[&str]) {
 }
 
 #[test]
-fn dp_s_and_dp_st_replay_their_one_box_flip_demo() {
-    rung("box-flip", &["dp-vm", "dp-vt"]);
-}
-
-#[test]
-#[ignore = "open (issue 27): CGP-S on box-flip reaches 2 / 10 at 1,000 diffusion steps and \
-            5 / 10 at 2,000 (timeouts) since the fingertip skin reaches the pole (0e6aaac); \
-            10 / 10 at 1,000 before"]
-fn cgp_s_replays_its_one_box_flip_demo() {
-    rung("box-flip", &["cgp"]);
+fn every_method_replays_its_one_box_flip_demo() {
+    rung("box-flip", &["dp-vm", "dp-vt", "cgp"]);
 }
 
 #[test]
