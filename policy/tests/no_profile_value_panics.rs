@@ -263,6 +263,18 @@ fn edits() -> Vec<(&'static str, Edit)> {
     );
     values(
         &mut out,
+        "digit_vae.downsample",
+        |p| &mut p.digit_vae.downsample,
+        vec![0, 1, 2, 5, DIGIT_SIZE, 2 * DIGIT_SIZE],
+    );
+    values(
+        &mut out,
+        "tactile_array_vae.downsample",
+        |p| &mut p.tactile_array_vae.downsample,
+        vec![0, 2],
+    );
+    values(
+        &mut out,
         "tactile_encoder.widths",
         |p| &mut p.tactile_encoder.widths,
         vec![vec![], vec![0], vec![8], vec![12], vec![16; 7]],

@@ -312,6 +312,7 @@ fn cgp_config(profile: &Profile, data: &DataSpec) -> Result<CgpConfig, BuildErro
             let vae = ImageVaeConfig::new()
                 .with_num_sensors(sensors)
                 .with_image_size(size)
+                .with_input_pool(p.downsample)
                 .with_latent_per_sensor(p.latent_dim)
                 .with_kl_weight(p.kl_weight)
                 .with_stem_channels(p.widths.first().copied().unwrap_or(16))

@@ -228,6 +228,19 @@ pub struct VaeProfile {
     /// takes `kl_weight`. [`Profile::for_task`] applies it when a run is made.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub kl_weight_by_task: std::collections::BTreeMap<String, f64>,
+    /// Digit360 only: the VAE sees the images average-pooled by this factor and
+    /// reconstructs them at that size (1, the default: the paper's 72 × 72). Must divide
+    /// the image side; the taxel-array VAE takes 1.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub downsample: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(v: &usize) -> bool {
+    *v == 1
 }
 
 /// Tactile observation encoder (the VAE encoder's template, its own weights).

@@ -233,6 +233,15 @@ impl Profile {
         ] {
             check_vae(section, vae)?;
         }
+        if self.tactile_array_vae.downsample != 1 {
+            return fail(
+                "tactile_array_vae.downsample",
+                format!(
+                    "{}: only the Digit360 images are pooled; the taxel array takes 1",
+                    self.tactile_array_vae.downsample
+                ),
+            );
+        }
         let t = &self.tactile_encoder;
         widths("tactile_encoder.widths", &t.widths)?;
         at_least_one("tactile_encoder.feature_dim", t.feature_dim)?;
@@ -305,6 +314,7 @@ fn check_vae(section: &str, vae: &VaeProfile) -> Check {
         f64::MAX,
         false,
     )?;
+    at_least_one(&format!("{section}.downsample"), vae.downsample)?;
     for (task, w) in &vae.kl_weight_by_task {
         finite_in(
             &format!("{section}.kl_weight_by_task.{task}"),

@@ -13,6 +13,13 @@
 //!
 //! Sizes that are not a multiple of 2^stages decode to ⌈size / 2^stages⌉ · 2^stages
 //! and are centre-cropped (72 with three stages: 9 → 18 → 36 → 72, exact).
+//!
+//! **Input pooling** (`input_pool` p, default 1 = the paper's): the VAE works on the
+//! images average-pooled p × p (72 → 18 at p = 4), the cost of every conv divided by p².
+//! It is trained to reconstruct the pooled image; [`ImageVae::decode`] and
+//! [`ImageVae::forward`] still return full-size images (each pooled pixel repeated
+//! p × p), so every caller sees the sensor's size and an image error against the
+//! observed frame includes what the pooling lost.
 
 use burn::config::Config;
 use burn::module::Module;
@@ -112,6 +119,9 @@ pub struct ImageVaeConfig {
     /// Image side in pixels (paper: 72).
     #[config(default = 72)]
     pub image_size: usize,
+    /// Average-pooling factor of the input (1: none); must divide `image_size`.
+    #[config(default = 1)]
+    pub input_pool: usize,
     /// Latent dims per sensor (paper: 20, so 80 in total).
     #[config(default = 20)]
     pub latent_per_sensor: usize,
@@ -149,6 +159,7 @@ pub struct ImageVae {
     activation: Activation,
     num_sensors: usize,
     image_size: usize,
+    input_pool: usize,
     latent_per_sensor: usize,
     base_size: usize,
     base_channels: usize,
@@ -165,6 +176,7 @@ impl ImageVaeConfig {
         for (field, v) in [
             ("num_sensors", self.num_sensors),
             ("image_size", self.image_size),
+            ("input_pool", self.input_pool),
             ("latent_per_sensor", self.latent_per_sensor),
             ("encoder_channels", self.encoder_channels.len()),
             ("decoder_channels", self.decoder_channels.len()),
@@ -185,16 +197,28 @@ impl ImageVaeConfig {
                 value,
             });
         }
+        if self.image_size % self.input_pool != 0 {
+            return Err(ModelError::Shape {
+                module,
+                expected: format!("an input_pool that divides image_size {}", self.image_size),
+                got: vec![self.input_pool],
+            });
+        }
         let mut widths = vec![self.stem_channels];
         widths.extend(&self.encoder_channels);
         widths.extend(&self.decoder_channels);
         check_groups(module, self.groups, &widths)
     }
 
-    /// Side of the compact decoder map: ⌈image_size / 2^stages⌉.
+    /// Side of the images the networks see: image_size / input_pool.
+    pub fn pooled_size(&self) -> usize {
+        self.image_size / self.input_pool.max(1)
+    }
+
+    /// Side of the compact decoder map: ⌈pooled_size / 2^stages⌉.
     pub fn base_size(&self) -> usize {
         let factor = 1usize << self.decoder_channels.len().min(20);
-        self.image_size.div_ceil(factor).max(1)
+        self.pooled_size().div_ceil(factor).max(1)
     }
 
     /// Initialises the VAE (call [`Self::validate`] first for untrusted configs).
@@ -245,6 +269,7 @@ impl ImageVaeConfig {
             activation: self.activation,
             num_sensors: self.num_sensors,
             image_size: self.image_size,
+            input_pool: self.input_pool.max(1),
             latent_per_sensor: self.latent_per_sensor,
             base_size: base,
             base_channels,
@@ -260,6 +285,42 @@ impl ImageVae {
     /// - `x`: `[batch, sensors, size, size, 3]` in [-1, 1] → mu and logvar
     ///   `[batch, sensors · latent_per_sensor]` (sensor-major: sensor 0's dims first).
     pub fn encode(&self, x: Tensor<5>) -> (Tensor<2>, Tensor<2>) {
+        self.encode_pooled(self.pool(x))
+    }
+
+    /// Average-pools `[batch, sensors, size, size, 3]` to the side the networks see.
+    fn pool(&self, x: Tensor<5>) -> Tensor<5> {
+        let p = self.input_pool;
+        if p == 1 {
+            return x;
+        }
+        let [batch, sensors, h, w, c] = x.dims();
+        let (i, j) = (h / p, w / p);
+        // [n, 3, h, w] as [n · 3 · i, p, j, p]: average the two p axes.
+        x.permute([0, 1, 4, 2, 3])
+            .reshape([batch * sensors * c * i, p, j, p])
+            .mean_dim(3)
+            .mean_dim(1)
+            .reshape([batch, sensors, c, i, j])
+            .permute([0, 1, 3, 4, 2])
+    }
+
+    /// Repeats each pixel of `[batch, sensors, s, s, 3]` p × p times.
+    fn unpool(&self, x: Tensor<5>) -> Tensor<5> {
+        let p = self.input_pool;
+        if p == 1 {
+            return x;
+        }
+        let [batch, sensors, i, j, c] = x.dims();
+        x.permute([0, 1, 4, 2, 3])
+            .reshape([batch * sensors * c * i, 1, j, 1])
+            .repeat_dim(1, p)
+            .repeat_dim(3, p)
+            .reshape([batch, sensors, c, i * p, j * p])
+            .permute([0, 1, 3, 4, 2])
+    }
+
+    fn encode_pooled(&self, x: Tensor<5>) -> (Tensor<2>, Tensor<2>) {
         let [batch, sensors, h, w, c] = x.dims();
         let x = x.reshape([batch * sensors, h, w, c]).permute([0, 3, 1, 2]);
         let mut f = self
@@ -291,6 +352,11 @@ impl ImageVae {
     /// # Shapes
     /// - `h`: `[batch, sensors · latent_per_sensor]` → `[batch, sensors, size, size, 3]`.
     pub fn decode(&self, h: Tensor<2>) -> Tensor<5> {
+        self.unpool(self.decode_pooled(h))
+    }
+
+    /// [`Self::decode`] at the pooled side: `[batch, sensors, size / p, size / p, 3]`.
+    fn decode_pooled(&self, h: Tensor<2>) -> Tensor<5> {
         let batch = h.dims()[0];
         let (s, m, b) = (self.num_sensors, self.latent_per_sensor, self.base_size);
         let h = h.reshape([batch * s, m]);
@@ -307,7 +373,7 @@ impl ImageVae {
             x = stage.refine.forward(up);
         }
         let x = self.out_conv.forward(x);
-        let size = self.image_size;
+        let size = self.image_size / self.input_pool;
         let offset = (x.dims()[2] - size) / 2;
         x.narrow(2, offset, size)
             .narrow(3, offset, size)
@@ -331,13 +397,16 @@ impl ImageVae {
     }
 
     /// The training loss `recon MSE + kl_weight · KL` (KL summed over all
-    /// sensors' latent dims) with the configured weight.
+    /// sensors' latent dims) with the configured weight; with input pooling the
+    /// reconstruction is scored against the pooled image.
     ///
     /// # Shapes
     /// - `x`: `[batch, sensors, size, size, 3]`.
     pub fn loss(&self, x: Tensor<5>, noise: &mut SplitMix64) -> VaeLoss {
-        let out = self.forward(x.clone(), noise);
-        vae_loss(out.recon, x, out.mu, out.logvar, self.kl_weight)
+        let x = self.pool(x);
+        let (mu, logvar) = self.encode_pooled(x.clone());
+        let h = reparameterize(mu.clone(), logvar.clone(), noise);
+        vae_loss(self.decode_pooled(h), x, mu, logvar, self.kl_weight)
     }
 
     /// Total latent width (sensors · latent_per_sensor).
@@ -426,6 +495,46 @@ mod tests {
             vae.decode(Tensor::<2>::zeros([3, 40], &device)).dims(),
             [3, 2, 20, 20, 3]
         );
+    }
+
+    #[test]
+    fn input_pooling_averages_and_decodes_to_the_full_size() {
+        let device = default_device();
+        let config = small().with_image_size(16).with_num_sensors(1).with_input_pool(4);
+        assert!(config.validate().is_ok());
+        assert_eq!(config.pooled_size(), 4);
+        assert!(matches!(
+            config.clone().with_input_pool(3).validate(),
+            Err(ModelError::Shape { got, .. }) if got == vec![3]
+        ));
+        let vae = config.init(&device);
+        // Pooling a 16 × 16 ramp averages each 4 × 4 block; unpooling repeats it.
+        let ramp: Vec<f32> = (0..16 * 16 * 3).map(|v| v as f32).collect();
+        let x = Tensor::<5>::from_data(TensorData::new(ramp, [1, 1, 16, 16, 3]), &device);
+        let pooled = vae.pool(x.clone());
+        assert_eq!(pooled.dims(), [1, 1, 4, 4, 3]);
+        let v: Vec<f32> = pooled.clone().into_data().try_to_vec().expect("f32");
+        // block (0, 0), channel 0: rows 0..4, cols 0..4 of channel 0.
+        let mean00 = (0..4)
+            .flat_map(|r| (0..4).map(move |c| ((r * 16 + c) * 3) as f32))
+            .sum::<f32>()
+            / 16.0;
+        assert!((v[0] - mean00).abs() < 1e-3, "{} vs {mean00}", v[0]);
+        let back: Vec<f32> = vae.unpool(pooled).into_data().try_to_vec().expect("f32");
+        assert_eq!(back.len(), 16 * 16 * 3);
+        assert_eq!(back[0], v[0]);
+        assert_eq!(back[(3 * 16 + 3) * 3], v[0]);
+        assert_eq!(back[4 * 3], v[3]);
+        // The decoder answers at the sensor's size; the loss is finite.
+        let h = vae.encode_mean(x.clone() / 768.0);
+        assert_eq!(vae.decode(h).dims(), [1, 1, 16, 16, 3]);
+        let total: Vec<f32> = vae
+            .loss(x / 768.0, &mut SplitMix64::new(1))
+            .total
+            .into_data()
+            .try_to_vec()
+            .expect("f32");
+        assert!(total[0].is_finite());
     }
 
     #[test]
