@@ -33,6 +33,7 @@ pub mod record;
 pub mod replay;
 pub mod robots;
 pub mod sensors;
+pub mod sensors_where;
 pub mod stats;
 pub mod tasks_cmd;
 pub mod threads;

@@ -1,6 +1,7 @@
 //! `cgp sensors`: a robot's tactile sensing — the taxel layout with its regions, or the
 //! Digit360 sensors — as a table or as JSON; with `--audit`, physical probes pressed on
-//! the model measure what the sensors really report (`cgp_env::tactile::audit`).
+//! the model measure what the sensors really report (`cgp_env::tactile::audit`); with
+//! `--where TASK`, where a task's demos put their contact force ([`crate::sensors_where`]).
 
 use std::process::ExitCode;
 
@@ -26,6 +27,22 @@ pub struct SensorsArgs {
     /// and report what the sensors read.
     #[arg(long)]
     pub audit: bool,
+    /// Run this task's demonstrator and report where the robot's contact force went, by
+    /// robot geom, what it touched and account column (the first `--episodes` collection
+    /// attempts of `cgp collect --seed SEED`).
+    #[arg(long = "where", value_name = "TASK", value_parser = crate::choices::task(),
+          conflicts_with = "audit")]
+    pub where_task: Option<String>,
+    /// Demos for `--where`.
+    #[arg(long, default_value_t = 5, requires = "where_task",
+          value_parser = clap::value_parser!(u64).range(1..))]
+    pub episodes: u64,
+    /// Collection seed for `--where`.
+    #[arg(long, default_value_t = 0, requires = "where_task")]
+    pub seed: u64,
+    /// Sites printed by `--where` (the largest first; JSON has them all).
+    #[arg(long, default_value_t = 15, requires = "where_task")]
+    pub top: usize,
 }
 
 /// Lists the robot's tactile sensors.
@@ -35,6 +52,9 @@ pub struct SensorsArgs {
 pub fn run(args: &SensorsArgs) -> anyhow::Result<ExitCode> {
     if args.audit {
         return audit(args);
+    }
+    if let Some(task) = &args.where_task {
+        return crate::sensors_where::run(task, args);
     }
     let env = RobotSim::load(&args.robot)?;
     let tactile = TactileSensor::for_robot(&env)?;

@@ -55,4 +55,6 @@ typed_id! {
     KeyframeId => mjOBJ_KEY, "keyframe";
     /// Id of an equality constraint (`mjOBJ_EQUALITY`).
     EqualityId => mjOBJ_EQUALITY, "equality";
+    /// Id of a flex (`mjOBJ_FLEX`).
+    FlexId => mjOBJ_FLEX, "flex";
 }

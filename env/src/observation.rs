@@ -141,6 +141,18 @@ impl TactileSensor {
         }
     }
 
+    /// Every robot contact of the frame last observed, with its column of
+    /// [`TactileSensor::account`] (call it when `account` may be called).
+    pub fn accounted_contacts(
+        &self,
+        sim: &crate::sim::Sim,
+    ) -> Vec<crate::tactile::account::AccountedContact> {
+        match self {
+            Self::Array(a) => a.accounted_contacts(sim),
+            Self::Digit360(d) => d.accounted_contacts(sim),
+        }
+    }
+
     /// The tactile sensor the robot carries, with default settings.
     ///
     /// # Errors

@@ -7,6 +7,7 @@
 //! cost N + M code. Every episode is seeded from (seed, episode index) ([`seeding`]).
 
 pub mod box_flip;
+pub mod contact_sites;
 pub mod demonstrator;
 pub mod dish_wipe;
 pub mod egg;

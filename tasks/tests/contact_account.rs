@@ -78,6 +78,16 @@ fn check(task: &str) {
             account.iter().all(|v| v.is_finite() && *v >= 0.0),
             "{account:?}"
         );
+        let mut by_contact = vec![0.0; account.len()];
+        for c in sensor.accounted_contacts(sim) {
+            by_contact[c.column] += c.force_n;
+        }
+        for (k, (a, b)) in account.iter().zip(&by_contact).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-9 * a.max(1.0),
+                "{task} step {steps}: column {k} is {a} N, its contacts sum to {b} N"
+            );
+        }
         let got: f64 = account.iter().sum();
         let last = *account.last().expect("a column");
         assert!(
@@ -114,6 +124,40 @@ fn the_taxel_array_account_holds_every_contact_once() {
 #[test]
 fn the_digit360_account_holds_every_contact_once() {
     check("box-flip-allegro");
+}
+
+/// `contact_sites` replays the demos it sums: over its sites each column is the stored
+/// account of the same demo, and every site names a robot geom.
+#[test]
+fn the_contact_sites_add_up_to_the_stored_account() {
+    for task in ["dish-wipe", "jar-open"] {
+        let seed = episode_seed(5, 0);
+        let mut env = sensing_env(task);
+        let rec = rollout_demo(&mut env, seed, true).expect("demo");
+        let sites = cgp_tasks::contact_sites::contact_sites(task, &[seed]).expect("sites");
+        let dim = sites.columns.len();
+        assert_eq!(sites.steps, rec.contact_force_n.len() / dim, "{task}");
+        for (k, (name, total)) in sites.columns.iter().enumerate() {
+            let stored: f64 = rec
+                .contact_force_n
+                .chunks_exact(dim)
+                .map(|row| f64::from(row[k]))
+                .sum();
+            let from_sites: f64 = sites
+                .sites
+                .iter()
+                .filter(|s| &s.column == name)
+                .map(|s| s.force_n)
+                .sum();
+            assert!(
+                (stored - total).abs() <= 1e-4 * stored.max(1.0)
+                    && (from_sites - total).abs() <= 1e-9 * total.max(1.0),
+                "{task} {name}: stored {stored} N, sites {total} N / {from_sites} N"
+            );
+        }
+        assert!(sites.sites.iter().any(|s| s.force_n > 0.0), "{task}");
+        assert!(sites.sites.windows(2).all(|w| w[0].force_n >= w[1].force_n));
+    }
 }
 
 /// The share of the hand–object contact force the tactile sensor felt, over `demos` seeded

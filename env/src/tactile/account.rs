@@ -36,6 +36,18 @@ pub const SURROUNDINGS: &str = "surroundings_n";
 /// geoms, then the surroundings'.
 pub const TAXEL_ACCOUNT: [&str; 4] = ["sensed_n", "unsensed_n", "bare_n", SURROUNDINGS];
 
+/// The index of each column of [`TAXEL_ACCOUNT`].
+pub mod taxel_column {
+    /// `sensed_n`.
+    pub const SENSED: usize = 0;
+    /// `unsensed_n`.
+    pub const UNSENSED: usize = 1;
+    /// `bare_n`.
+    pub const BARE: usize = 2;
+    /// `surroundings_n`.
+    pub const SURROUNDINGS: usize = 3;
+}
+
 /// The Digit360 hand's columns, N: the four domes, then the rest of the robot (against
 /// objects), then the surroundings'.
 pub const DIGIT360_ACCOUNT: [&str; 6] = [
@@ -78,6 +90,59 @@ pub fn layout_for(kind: crate::robot::TactileKind) -> Layout {
     }
 }
 
+/// What a robot geom touched in a contact.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Touched {
+    /// A geom (of an object, of the surroundings).
+    Geom(usize),
+    /// A flex (the sponge).
+    Flex(usize),
+}
+
+/// One robot contact of the frame last observed, with the account's column it went to:
+/// summed by column over a frame's contacts these give the account itself (tested on every
+/// step of a demo of each robot, `tasks/tests/contact_account.rs`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AccountedContact {
+    /// Index into `mjData.contact`.
+    pub contact: usize,
+    /// The robot's geom.
+    pub robot_geom: usize,
+    /// What it touched.
+    pub touched: Touched,
+    /// The column, an index into the sensor's account layout.
+    pub column: usize,
+    /// The force's magnitude `|f|`, N.
+    pub force_n: f64,
+}
+
+/// The robot side of MuJoCo contact `c`, and what it touched: `None` unless exactly one
+/// side is a robot geom (`is_robot`).
+pub fn robot_side(
+    geom: [i32; 2],
+    flex: [i32; 2],
+    is_robot: impl Fn(usize) -> bool,
+) -> Option<(usize, Touched)> {
+    let robot = |s: usize| usize::try_from(geom[s]).ok().filter(|&g| is_robot(g));
+    let other = |s: usize| {
+        usize::try_from(geom[s])
+            .ok()
+            .map(Touched::Geom)
+            .or_else(|| usize::try_from(flex[s]).ok().map(Touched::Flex))
+    };
+    match (robot(0), robot(1)) {
+        (Some(g), None) => Some((g, other(1)?)),
+        (None, Some(g)) => Some((g, other(0)?)),
+        _ => None,
+    }
+}
+
+/// Whether `touched` is part of the static surroundings ([`is_surroundings_geom`]; a flex
+/// never is).
+pub fn is_surroundings_touched(sim: &Sim, touched: Touched) -> bool {
+    matches!(touched, Touched::Geom(g) if is_surroundings_geom(sim, g))
+}
+
 /// A layout of one-wide fields named `names`.
 pub fn account_layout(names: &'static [&'static str]) -> Layout {
     let fields: Vec<(&'static str, usize)> = names.iter().map(|&n| (n, 1)).collect();
@@ -97,5 +162,13 @@ mod tests {
         assert!(!is_sensing(SURROUNDINGS) && is_surroundings(SURROUNDINGS));
         assert_eq!(account_layout(&DIGIT360_ACCOUNT).dim(), 6);
         assert_eq!(account_layout(&TAXEL_ACCOUNT).dim(), 4);
+        use taxel_column::*;
+        assert_eq!(TAXEL_ACCOUNT[SENSED], "sensed_n");
+        assert_eq!(TAXEL_ACCOUNT[UNSENSED], "unsensed_n");
+        assert_eq!(TAXEL_ACCOUNT[BARE], "bare_n");
+        assert_eq!(
+            TAXEL_ACCOUNT[taxel_column::SURROUNDINGS],
+            super::SURROUNDINGS
+        );
     }
 }

@@ -245,6 +245,38 @@ impl TaxelArray {
         &self.diagnostics
     }
 
+    /// Every robot–non-robot contact of the last [`TaxelArray::compute`] with its column of
+    /// [`account::TAXEL_ACCOUNT`]: the surroundings', else sensed or unsensed by its
+    /// reading on a sensorised geom, else bare. Summed by column they are the
+    /// [`TactileDiagnostics`] sums the account stores.
+    pub fn accounted_contacts(&self, sim: &Sim) -> Vec<account::AccountedContact> {
+        let mut out = Vec::new();
+        for (i, c) in sim.data().contact().iter().enumerate() {
+            let Some((g, touched)) = account::robot_side(c.geom, c.flex, |g| self.is_hand_geom(g))
+            else {
+                continue;
+            };
+            use account::taxel_column::{BARE, SENSED, SURROUNDINGS, UNSENSED};
+            let column = if account::is_surroundings_touched(sim, touched) {
+                SURROUNDINGS
+            } else {
+                match self.readings.iter().find(|r| r.contact == i) {
+                    Some(r) if r.sensed => SENSED,
+                    Some(_) => UNSENSED,
+                    None => BARE,
+                }
+            };
+            out.push(account::AccountedContact {
+                contact: i,
+                robot_geom: g,
+                touched,
+                column,
+                force_n: contact_force_world(sim, i).norm(),
+            });
+        }
+        out
+    }
+
     /// Every contact on a sensorised geom in the last [`TaxelArray::compute`].
     pub fn readings(&self) -> &[ContactReading] {
         &self.readings

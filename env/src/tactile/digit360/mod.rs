@@ -242,32 +242,36 @@ impl Digit360Array {
     /// `|f|` once; contacts between two robot geoms are not counted).
     pub fn account(&self, sim: &Sim) -> [f64; super::account::DIGIT360_ACCOUNT.len()] {
         let mut out = [0.0; super::account::DIGIT360_ACCOUNT.len()];
-        let robot = |g: i32| {
-            usize::try_from(g)
-                .ok()
-                .is_some_and(|g| self.robot_geom.get(g).copied().unwrap_or(false))
-        };
+        for c in self.accounted_contacts(sim) {
+            out[c.column] += c.force_n;
+        }
+        out
+    }
+
+    /// Every robot contact of the current state with its column of [`Self::account`].
+    pub fn accounted_contacts(&self, sim: &Sim) -> Vec<super::account::AccountedContact> {
+        let is_robot = |g: usize| self.robot_geom.get(g).copied().unwrap_or(false);
+        let n = super::account::DIGIT360_ACCOUNT.len();
+        let mut out = Vec::new();
         for (i, c) in sim.data().contact().iter().enumerate() {
-            let (r0, r1) = (robot(c.geom[0]), robot(c.geom[1]));
-            if r0 == r1 {
+            let Some((g, touched)) = super::account::robot_side(c.geom, c.flex, is_robot) else {
                 continue;
-            }
-            let (g, other) = if r0 {
-                (c.geom[0], c.geom[1])
-            } else {
-                (c.geom[1], c.geom[0])
             };
-            let surroundings =
-                usize::try_from(other).is_ok_and(|o| super::account::is_surroundings_geom(sim, o));
-            let column = if surroundings {
-                out.len() - 1
+            let column = if super::account::is_surroundings_touched(sim, touched) {
+                n - 1
             } else {
                 self.sensors
                     .iter()
-                    .position(|s| i32::try_from(s.gel.index()).is_ok_and(|gel| gel == g))
-                    .unwrap_or(out.len() - 2)
+                    .position(|s| s.gel.index() == g)
+                    .unwrap_or(n - 2)
             };
-            out[column] += super::contact_force_world(sim, i).norm();
+            out.push(super::account::AccountedContact {
+                contact: i,
+                robot_geom: g,
+                touched,
+                column,
+                force_n: super::contact_force_world(sim, i).norm(),
+            });
         }
         out
     }
