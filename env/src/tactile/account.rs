@@ -162,13 +162,9 @@ mod tests {
         assert!(!is_sensing(SURROUNDINGS) && is_surroundings(SURROUNDINGS));
         assert_eq!(account_layout(&DIGIT360_ACCOUNT).dim(), 6);
         assert_eq!(account_layout(&TAXEL_ACCOUNT).dim(), 4);
-        use taxel_column::*;
-        assert_eq!(TAXEL_ACCOUNT[SENSED], "sensed_n");
-        assert_eq!(TAXEL_ACCOUNT[UNSENSED], "unsensed_n");
-        assert_eq!(TAXEL_ACCOUNT[BARE], "bare_n");
-        assert_eq!(
-            TAXEL_ACCOUNT[taxel_column::SURROUNDINGS],
-            super::SURROUNDINGS
-        );
+        assert_eq!(TAXEL_ACCOUNT[taxel_column::SENSED], "sensed_n");
+        assert_eq!(TAXEL_ACCOUNT[taxel_column::UNSENSED], "unsensed_n");
+        assert_eq!(TAXEL_ACCOUNT[taxel_column::BARE], "bare_n");
+        assert_eq!(TAXEL_ACCOUNT[taxel_column::SURROUNDINGS], SURROUNDINGS);
     }
 }
