@@ -500,7 +500,10 @@ mod tests {
     #[test]
     fn input_pooling_averages_and_decodes_to_the_full_size() {
         let device = default_device();
-        let config = small().with_image_size(16).with_num_sensors(1).with_input_pool(4);
+        let config = small()
+            .with_image_size(16)
+            .with_num_sensors(1)
+            .with_input_pool(4);
         assert!(config.validate().is_ok());
         assert_eq!(config.pooled_size(), 4);
         assert!(matches!(
