@@ -23,6 +23,8 @@ use burn::nn::{
 use burn::tensor::activation::{gelu, relu};
 use burn::tensor::{Device, Tensor};
 
+use crate::conv2d::{conv2d, to_channels_last};
+use crate::group_norm::group_norm_channels_last;
 use crate::vision::resnet18::group_count;
 
 /// Digit360 sensors on the Allegro hand (paper Sec. IV).
@@ -127,14 +129,16 @@ impl SensorImageEncoder for SmallSensorCnn {
         self.feature_dim
     }
 
+    /// Runs channels-last, each conv one GEMM over the batch ([`crate::conv2d`]); the
+    /// same parameters and, within float rounding, the same output as burn's layers.
     fn encode(&self, images: Tensor<4>) -> Tensor<2> {
-        let mut x = images;
+        let mut x = to_channels_last(images);
         for (conv, norm) in self.convs.iter().zip(&self.norms) {
-            x = relu(norm.forward(conv.forward(x)));
+            x = relu(group_norm_channels_last(norm, conv2d(conv, x)));
         }
-        let [n, c, _, _] = x.dims();
+        let [n, _, _, c] = x.dims();
         self.projection
-            .forward(x.mean_dim(3).mean_dim(2).reshape([n, c]))
+            .forward(x.mean_dim(2).mean_dim(1).reshape([n, c]))
     }
 }
 
@@ -405,6 +409,26 @@ mod tests {
         let a = attn.forward(x.clone()).expect("shape");
         let b = attn.forward(x.select(1, perm)).expect("shape");
         assert!(max_diff(a, b) > 1e-4);
+    }
+
+    /// The channels-last encoder against burn's own conv and GroupNorm layers.
+    #[test]
+    fn the_sensor_cnn_matches_burns_layers() {
+        let device = default_device();
+        device.seed(5);
+        let cnn = SmallSensorCnnConfig::new(16)
+            .with_widths(vec![8, 16, 16])
+            .init(&device);
+        let x = Tensor::<4>::random([6, 3, 18, 18], Distribution::Uniform(-1.0, 1.0), &device);
+        let mut reference = x.clone();
+        for (conv, norm) in cnn.convs.iter().zip(&cnn.norms) {
+            reference = relu(norm.forward(conv.forward(reference)));
+        }
+        let [n, c, _, _] = reference.dims();
+        let reference = cnn
+            .projection
+            .forward(reference.mean_dim(3).mean_dim(2).reshape([n, c]));
+        assert!(max_diff(cnn.encode(x), reference) < 1e-4);
     }
 
     #[test]
