@@ -57,6 +57,24 @@ pub fn to_channels_first(x: Tensor<4>) -> Tensor<4> {
     x.permute([0, 3, 1, 2])
 }
 
+/// Averages each `p × p` block of a **channels-first** map (`p` must divide the height
+/// and the width; 1 returns `x`): the input pooling of the Digit360 networks.
+///
+/// # Shapes
+/// - `x`: `[n, c, h, w]` → `[n, c, h / p, w / p]`.
+pub fn mean_pool_exact(x: Tensor<4>, p: usize) -> Tensor<4> {
+    if p <= 1 {
+        return x;
+    }
+    let [n, c, h, w] = x.dims();
+    let (i, j) = (h / p, w / p);
+    // [n, c, h, w] as [n · c · i, p, j, p]: average the two p axes.
+    x.reshape([n * c * i, p, j, p])
+        .mean_dim(3)
+        .mean_dim(1)
+        .reshape([n, c, i, j])
+}
+
 /// A window layout: the input size, kernel, stride and padding `(top, left, bottom, right)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 struct Windows {

@@ -23,7 +23,7 @@ use burn::nn::{
 use burn::tensor::activation::{gelu, relu};
 use burn::tensor::{Device, Tensor};
 
-use crate::conv2d::{conv2d, to_channels_last};
+use crate::conv2d::{conv2d, mean_pool_exact, to_channels_last};
 use crate::group_norm::group_norm_channels_last;
 use crate::vision::resnet18::group_count;
 
@@ -87,6 +87,9 @@ pub struct SmallSensorCnnConfig {
     /// Widths of the stride-2 3×3 conv layers (72×72 → 9×9 with three).
     #[config(default = "vec![16, 32, 64]")]
     pub widths: Vec<usize>,
+    /// Average-pooling factor of the input images (1: none); must divide their side.
+    #[config(default = 1)]
+    pub input_pool: usize,
 }
 
 /// See [`SmallSensorCnnConfig`]: stride-2 conv → GroupNorm → ReLU per width, global
@@ -97,6 +100,7 @@ pub struct SmallSensorCnn {
     norms: Vec<GroupNorm>,
     projection: Linear,
     feature_dim: usize,
+    input_pool: usize,
 }
 
 impl SmallSensorCnnConfig {
@@ -120,6 +124,7 @@ impl SmallSensorCnnConfig {
             norms,
             projection: LinearConfig::new(cin, self.feature_dim).init(device),
             feature_dim: self.feature_dim,
+            input_pool: self.input_pool.max(1),
         }
     }
 }
@@ -132,7 +137,7 @@ impl SensorImageEncoder for SmallSensorCnn {
     /// Runs channels-last, each conv one GEMM over the batch ([`crate::conv2d`]); the
     /// same parameters and, within float rounding, the same output as burn's layers.
     fn encode(&self, images: Tensor<4>) -> Tensor<2> {
-        let mut x = to_channels_last(images);
+        let mut x = to_channels_last(mean_pool_exact(images, self.input_pool));
         for (conv, norm) in self.convs.iter().zip(&self.norms) {
             x = relu(group_norm_channels_last(norm, conv2d(conv, x)));
         }
@@ -429,6 +434,28 @@ mod tests {
             .projection
             .forward(reference.mean_dim(3).mean_dim(2).reshape([n, c]));
         assert!(max_diff(cnn.encode(x), reference) < 1e-4);
+    }
+
+    /// With input pooling the CNN sees the block means: pooling by hand first gives the
+    /// same features.
+    #[test]
+    fn input_pooling_feeds_the_block_means() {
+        let device = default_device();
+        device.seed(6);
+        let config = SmallSensorCnnConfig::new(16).with_widths(vec![8, 16]);
+        let plain = config.init(&device);
+        let pooled = SmallSensorCnn {
+            input_pool: 4,
+            ..plain.clone()
+        };
+        let x = Tensor::<4>::random([3, 3, 16, 16], Distribution::Uniform(-1.0, 1.0), &device);
+        let by_hand = x
+            .clone()
+            .reshape([3 * 3 * 4, 4, 4, 4])
+            .mean_dim(3)
+            .mean_dim(1)
+            .reshape([3, 3, 4, 4]);
+        assert!(max_diff(pooled.encode(x), plain.encode(by_hand)) < 1e-6);
     }
 
     #[test]

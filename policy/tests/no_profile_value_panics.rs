@@ -269,6 +269,12 @@ fn edits() -> Vec<(&'static str, Edit)> {
     );
     values(
         &mut out,
+        "tactile_encoder.downsample",
+        |p| &mut p.tactile_encoder.downsample,
+        vec![0, 1, 2, 5, DIGIT_SIZE, 2 * DIGIT_SIZE],
+    );
+    values(
+        &mut out,
         "tactile_array_vae.downsample",
         |p| &mut p.tactile_array_vae.downsample,
         vec![0, 2],

@@ -255,10 +255,21 @@ fn denoiser_config(
                 let enc = array_encoder(&t.widths, t.feature_dim).with_num_taxels(taxels);
                 c = c.with_array_tactile(Some(validated("tactile_encoder", enc)?));
             }
-            TactileSpec::Digit { sensors, .. } => {
+            TactileSpec::Digit { sensors, size } => {
+                if size % t.downsample.max(1) != 0 {
+                    return Err(BuildError {
+                        field: "tactile_encoder.downsample".into(),
+                        reason: format!(
+                            "{} does not divide the Digit360 image side {size}",
+                            t.downsample
+                        ),
+                    });
+                }
                 c = c
                     .with_digit_cnn(Some(
-                        SmallSensorCnnConfig::new(t.feature_dim).with_widths(t.widths.clone()),
+                        SmallSensorCnnConfig::new(t.feature_dim)
+                            .with_widths(t.widths.clone())
+                            .with_input_pool(t.downsample),
                     ))
                     .with_digit_attention(Some(
                         SensorAttentionConfig::new(t.feature_dim, sensors * t.feature_dim)

@@ -253,6 +253,10 @@ pub struct TactileEncoderProfile {
     pub feature_dim: usize,
     /// Heads of the cross-sensor self-attention (Digit360).
     pub attention_heads: usize,
+    /// Digit360 only: the sensor CNN sees the images average-pooled by this factor (1, the
+    /// default: 72 × 72). Must divide the image side.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub downsample: usize,
 }
 
 /// The contact-consistency mapping M_φ.

@@ -245,6 +245,7 @@ impl Profile {
         let t = &self.tactile_encoder;
         widths("tactile_encoder.widths", &t.widths)?;
         at_least_one("tactile_encoder.feature_dim", t.feature_dim)?;
+        at_least_one("tactile_encoder.downsample", t.downsample)?;
         if t.attention_heads == 0 || t.feature_dim % t.attention_heads != 0 {
             return fail(
                 "tactile_encoder.attention_heads",

@@ -295,14 +295,10 @@ impl ImageVae {
             return x;
         }
         let [batch, sensors, h, w, c] = x.dims();
-        let (i, j) = (h / p, w / p);
-        // [n, 3, h, w] as [n · 3 · i, p, j, p]: average the two p axes.
-        x.permute([0, 1, 4, 2, 3])
-            .reshape([batch * sensors * c * i, p, j, p])
-            .mean_dim(3)
-            .mean_dim(1)
-            .reshape([batch, sensors, c, i, j])
-            .permute([0, 1, 3, 4, 2])
+        let x = x.reshape([batch * sensors, h, w, c]).permute([0, 3, 1, 2]);
+        crate::conv2d::mean_pool_exact(x, p)
+            .permute([0, 2, 3, 1])
+            .reshape([batch, sensors, h / p, w / p, c])
     }
 
     /// Repeats each pixel of `[batch, sensors, s, s, 3]` p × p times.
