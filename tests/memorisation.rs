@@ -24,11 +24,16 @@
 //!   Y = [x, h]; 10 / 10 after 2,000 once the latents weigh 0.1 in that loss
 //!   (`diffusion.latent_loss_weight`, now `cpu-state`'s).
 //!
-//! Box-flip and egg pass for all three methods and run in the suite (CGP-S with 2,000
-//! diffusion steps, [`CGP_STEPS`]). Box-flip-allegro does not yet (DP-ST 0 / 10;
-//! 8 / 10 with 2,000 steps; CGP-S's Digit360 VAE and mapping alone took 26 min beside
-//! other jobs): it is marked ignored with its figures, and runs with `cargo test
-//! --release --test memorisation -- --include-ignored`.
+//! - Box-flip-allegro: DP-ST 0 / 10 after 1,000 diffusion steps, 8 / 10 after 2,000,
+//!   10 / 10 after 3,000; CGP-S, once its Digit360 VAE pooled the images 4×
+//!   (`digit_vae.downsample`: before, its VAE and mapping alone took 26 min beside other
+//!   jobs; now 90 s), 8 / 10 after 2,000, and after 3,000 10 / 10 in a run resumed from
+//!   2,000 but 8 / 10 (timeouts) trained straight through with the sensor CNN's
+//!   channels-last arithmetic: at the edge.
+//!
+//! Box-flip and egg pass for all three methods and run in the suite, each method with
+//! the diffusion steps of [`diffusion_steps`]. Box-flip-allegro is marked ignored with its
+//! figures, and runs with `cargo test --release --test memorisation -- --include-ignored`.
 
 use std::path::{Path, PathBuf};
 
@@ -78,13 +83,21 @@ fn rung_profile(dir: &Path) -> PathBuf {
     path
 }
 
-/// CGP-S's diffusion steps: its joint trajectory (state and tactile latents) fits more
-/// slowly than an action window. Measured on egg: 8 / 10 after 1,000 steps (sample error
-/// 0.064), 10 / 10 after 2,000 (0.047); box-flip: 10 / 10 after 1,000 with the fingertip
-/// skin that stopped short of the pole, 2 / 10 after 1,000 and 5 / 10 after 2,000 once
-/// the skin reached it (the taxels then feel the pivot's presses), and 10 / 10 after
-/// 2,000 with `cpu-state`'s latent loss weight of 0.1 (egg 10 / 10 with it too).
-const CGP_STEPS: &str = "2000";
+/// The diffusion steps of `method` on `task` where the rung profile's 1,000 fall short.
+/// CGP-S's joint trajectory (state and tactile latents) fits more slowly than an action
+/// window. Measured on egg: 8 / 10 after 1,000 steps (sample error 0.064), 10 / 10 after
+/// 2,000 (0.047); box-flip: 10 / 10 after 1,000 with the fingertip skin that stopped
+/// short of the pole, 2 / 10 after 1,000 and 5 / 10 after 2,000 once the skin reached it
+/// (the taxels then feel the pivot's presses), and 10 / 10 after 2,000 with `cpu-state`'s
+/// latent loss weight of 0.1 (egg 10 / 10 with it too). On box-flip-allegro both methods
+/// that see the Digit360s need 3,000 (above).
+fn diffusion_steps(task: &str, method: &str) -> Option<&'static str> {
+    match (task, method) {
+        ("box-flip-allegro", "cgp" | "dp-vt") => Some("3000"),
+        (_, "cgp") => Some("2000"),
+        _ => None,
+    }
+}
 
 /// Collects one demo of `task`, trains each of `methods` on it and rolls each out from the
 /// demo's seed; panics naming every method below [`REQUIRED`].
@@ -130,8 +143,8 @@ fn rung(task: &str, methods: &[&str]) {
             "1",
             "--quiet",
         ];
-        if method == "cgp" {
-            args.extend(["--steps", CGP_STEPS]);
+        if let Some(steps) = diffusion_steps(task, method) {
+            args.extend(["--steps", steps]);
         }
         let (ok, text) = cgp(&args);
         assert!(ok, "{task} {method}: {text}");
@@ -186,9 +199,9 @@ fn every_method_replays_its_one_egg_demo() {
 }
 
 #[test]
-#[ignore = "open (issue 27): on box-flip-allegro DP-ST reaches 0 / 10 at 1,000 diffusion \
-            steps and 8 / 10 at 2,000 (DP-S 10 / 10), and CGP-S's Digit360 VAE and mapping \
-            take 26 min, too long for the suite"]
+#[ignore = "open (issue 27): on box-flip-allegro DP-S and DP-ST reach 10 / 10 (1,000 and \
+            3,000 diffusion steps) but CGP-S 8 / 10 at 3,000 (10 / 10 in a resumed run): \
+            not yet reliable"]
 fn every_method_replays_its_one_box_flip_allegro_demo() {
     rung("box-flip-allegro", &["dp-vm", "dp-vt", "cgp"]);
 }
