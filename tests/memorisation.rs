@@ -29,7 +29,8 @@
 //!   (`digit_vae.downsample`: before, its VAE and mapping alone took 26 min beside other
 //!   jobs; now 90 s), 8 / 10 after 2,000, and after 3,000 10 / 10 in a run resumed from
 //!   2,000 but 8 / 10 (timeouts) trained straight through with the sensor CNN's
-//!   channels-last arithmetic: at the edge.
+//!   channels-last arithmetic: at the edge; 10 / 10 after 4,000 (one run, 9.5 min beside
+//!   another job).
 //!
 //! Box-flip and egg pass for all three methods and run in the suite, each method with
 //! the diffusion steps of [`diffusion_steps`]. Box-flip-allegro is marked ignored with its
@@ -89,11 +90,12 @@ fn rung_profile(dir: &Path) -> PathBuf {
 /// 2,000 (0.047); box-flip: 10 / 10 after 1,000 with the fingertip skin that stopped
 /// short of the pole, 2 / 10 after 1,000 and 5 / 10 after 2,000 once the skin reached it
 /// (the taxels then feel the pivot's presses), and 10 / 10 after 2,000 with `cpu-state`'s
-/// latent loss weight of 0.1 (egg 10 / 10 with it too). On box-flip-allegro both methods
-/// that see the Digit360s need 3,000 (above).
+/// latent loss weight of 0.1 (egg 10 / 10 with it too). On box-flip-allegro DP-ST needs
+/// 3,000 and CGP-S 4,000 (above).
 fn diffusion_steps(task: &str, method: &str) -> Option<&'static str> {
     match (task, method) {
-        ("box-flip-allegro", "cgp" | "dp-vt") => Some("3000"),
+        ("box-flip-allegro", "dp-vt") => Some("3000"),
+        ("box-flip-allegro", "cgp") => Some("4000"),
         (_, "cgp") => Some("2000"),
         _ => None,
     }
@@ -200,8 +202,8 @@ fn every_method_replays_its_one_egg_demo() {
 
 #[test]
 #[ignore = "open (issue 27): on box-flip-allegro DP-S and DP-ST reach 10 / 10 (1,000 and \
-            3,000 diffusion steps) but CGP-S 8 / 10 at 3,000 (10 / 10 in a resumed run): \
-            not yet reliable"]
+            3,000 diffusion steps), CGP-S 8 / 10 at 3,000 and 10 / 10 at 4,000 in one run: \
+            to be confirmed before it joins the suite (about 20 min)"]
 fn every_method_replays_its_one_box_flip_allegro_demo() {
     rung("box-flip-allegro", &["dp-vm", "dp-vt", "cgp"]);
 }
