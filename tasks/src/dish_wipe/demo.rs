@@ -1,5 +1,5 @@
-//! The dish-wipe demonstrator: pinch the sponge between the thumb (behind it) and the
-//! index, middle and ring fingers (in front), lift it onto the plate, press it down by
+//! The dish-wipe demonstrator: pinch the sponge between the thumb's distal pad (behind
+//! it) and the index and middle fingers hooked over its front edge, lift it onto the plate, press it down by
 //! commanding the compliant arm below the contact height and wipe a raster of passes that
 //! covers the dirt, go back over the cells still dirty, then lift the sponge just over the
 //! rim, set it down beside the plate (on the +y side, where the raster ends), let go and
@@ -12,6 +12,18 @@
 //!
 //! Per episode the rng varies the raster's offset, the pressing depth, the squeeze, the
 //! put-down spot and the timing.
+//!
+//! **The grasp touches with the skin.** The DG-5F's thumb reaches the sponge's back face
+//! only well to its own side (world +y of the end-effector), so the sponge is held off
+//! centre ([`GRASP_SIDE_M`]), low under the hand ([`GRASP_DZ_M`]: a finger 11 cm long must
+//! fold to reach a 3 cm sponge's front face, and folded it reaches about 5 cm below the
+//! end-effector), with the thumb's distal pad facing its back face ([`THUMB_SEED`]). An
+//! earlier grasp pinched the sponge's top back edge with a thumb curled over it: it held the
+//! sponge with the back of its distal phalanx, and the taxels sensed 24.5 % of the
+//! hand–object force (`cgp sensors --where dish-wipe --episodes 3 --seed 7`); this one
+//! senses about 60 %. The rest is the thumb's skin next to its hyperextended distal joint
+//! (which no taxel covers over the whole joint range), the index tip's cap off its pad, and
+//! the fingertips brushing the plate.
 
 use cgp_env::RobotSim;
 use cgp_env::control::Target;
@@ -26,9 +38,26 @@ use crate::objects::FreeBody;
 use crate::seeding::TaskRng;
 
 /// Sponge centre ahead of the end-effector along the fingers (world +x) when grasped, m.
-const GRASP_AHEAD_M: f64 = 0.097;
-/// End-effector height above the sponge centre when grasped (the palm presses the top), m.
-const GRASP_DZ_M: f64 = 0.042;
+const GRASP_AHEAD_M: f64 = 0.095;
+/// Sponge centre beside the end-effector (world +y, the thumb's side) when grasped, m.
+const GRASP_SIDE_M: f64 = 0.04;
+/// End-effector height above the sponge centre when grasped, m: the folded index and
+/// middle fingertips hold the sponge's front face 6 mm above its centre and stay about
+/// 1 cm above the plate while it is pressed.
+const GRASP_DZ_M: f64 = 0.057;
+/// Thumb joints the grasp's IK starts from: tilted down under the palm (j2), the distal
+/// joint bent back so the distal pad faces world +x, the sponge's back face. From the
+/// IK's default start the thumb curls over the sponge and holds it with the back of its
+/// distal phalanx, where no taxel is.
+const THUMB_SEED: [f64; 4] = [0.33, -0.30, 1.31, -1.31];
+/// Index and middle joints the grasp's IK starts from: the middle and distal phalanges
+/// hooked over the sponge's front edge, the fingertip pads facing its front face.
+const FINGER_SEED: [f64; 4] = [0.0, 0.1, 1.18, 1.57];
+/// Index and middle fingertip offsets from the end-effector along world y, m: both on the
+/// sponge's near half (it spans 0..8 cm at [`GRASP_SIDE_M`]).
+const FINGER_Y_M: [f64; 2] = [0.036, 0.018];
+/// Ring-finger joints: straight, above the sponge (it would reach past its side).
+const RING_FLAT: [f64; 4] = [0.0; 4];
 /// Little-finger joints straightened (palm fold, spread, flexion).
 const LITTLE_FLAT: [f64; 4] = [0.0, 0.0, -0.1, 0.0];
 /// Sponge half length along x, m (with the vertex radius).
@@ -72,9 +101,11 @@ pub struct WipeDemo {
     dish_top_z_m: f64,
     /// Commanded depth below the contact height while pressing, m. The target is re-set
     /// below the current contact height at every policy step, so the press is about the
-    /// arm's stiffness times this depth (2,000 N/m × 4.5–6.5 mm: 9–13 N). Deeper presses
-    /// (12–18 mm, tuned under the `osc` law) squash the sponge until the fingertips reach
-    /// the plate and drag it along (13 of 20 seeds failed `dish_moved`).
+    /// arm's stiffness times this depth (2,000 N/m × 2.5–3.5 mm: 5–7 N). The pinch holds
+    /// the sponge by friction alone (no palm on its top): at 4.5–6.5 mm it slid up in the
+    /// hand until the fingertips pressed the plate, a fifth of all the hand's force, which no
+    /// taxel senses. Deeper presses (12–18 mm, tuned under the `osc` law) squashed the
+    /// sponge until the fingertips reached the plate and dragged it along.
     depth_m: f64,
     /// Hand joints: open and squeezing.
     open: Vec<f64>,
@@ -91,12 +122,22 @@ pub struct WipeDemo {
     in_hand: Vector2<f64>,
 }
 
-/// Hand joints putting the thumb tip at `thumb` and the index, middle and ring tips at
-/// `fingers` ((x ahead, z) of the end-effector, m, palm down), with the little finger
-/// straightened out of the way (IK on the home arm, from home).
-fn hand_for(env: &RobotSim, thumb: [f64; 2], fingers: [f64; 2]) -> Vec<f64> {
+/// The sponge centre's offset from the end-effector in the xy plane while held, m.
+fn held() -> Vector2<f64> {
+    Vector2::new(GRASP_AHEAD_M, GRASP_SIDE_M)
+}
+
+/// Hand joints putting the thumb tip at `thumb` ((x ahead, y, z) of the end-effector, m)
+/// and the index and middle tips at `fingers` ((x ahead, z), m, palm down), with the ring
+/// and little fingers straightened out of the way (IK on the home arm, from home with the
+/// thumb at [`THUMB_SEED`] and the fingers at [`FINGER_SEED`]).
+fn hand_for(env: &RobotSim, thumb: [f64; 3], fingers: [f64; 2]) -> Vec<f64> {
     let robot = env.robot();
     let mut q0 = robot.home_hand().to_vec();
+    q0[0..4].copy_from_slice(&THUMB_SEED);
+    q0[4..8].copy_from_slice(&FINGER_SEED);
+    q0[8..12].copy_from_slice(&FINGER_SEED);
+    q0[12..16].copy_from_slice(&RING_FLAT);
     q0[16..20].copy_from_slice(&LITTLE_FLAT);
     let Ok(mut kin) = Kinematics::new(env.sim(), robot) else {
         return q0;
@@ -104,11 +145,12 @@ fn hand_for(env: &RobotSim, thumb: [f64; 2], fingers: [f64; 2]) -> Vec<f64> {
     let arm = robot.home_arm().to_vec();
     let (pos, _) = kin.ee_pose(&arm, &q0);
     let at = |[x, z]: [f64; 2], y: f64| Some(pos + Vector3::new(x, y, z));
+    let [tx, ty, tz] = thumb;
     let targets = [
-        at(thumb, 0.012),
-        at(fingers, 0.024),
-        at(fingers, 0.0),
-        at(fingers, -0.024),
+        Some(pos + Vector3::new(tx, ty, tz)),
+        at(fingers, FINGER_Y_M[0]),
+        at(fingers, FINGER_Y_M[1]),
+        None,
         None,
     ];
     kin.solve_fingertips(&arm, &q0, &targets, &IkConfig::default())
@@ -125,18 +167,24 @@ impl WipeDemo {
         rng: &mut TaskRng,
     ) -> Self {
         let (sponge, dish, dirt) = parts;
+        // The thumb tip (x ahead, y, z): open, 12 mm behind the back face and wide; closed,
+        // its pad pressed `squeeze` into the back face (the tip site leads the pad by 4 mm).
         let open = hand_for(
             env,
-            [GRASP_AHEAD_M - SPONGE_HALF_M - 0.013, -0.03],
+            [GRASP_AHEAD_M - SPONGE_HALF_M - 0.012, 0.085, -0.045],
             [GRASP_AHEAD_M + SPONGE_HALF_M + 0.045, -0.02],
         );
         let squeeze = rng.random_range(0.007..0.010);
         let closed = hand_for(
             env,
-            [GRASP_AHEAD_M - SPONGE_HALF_M + squeeze, -0.027],
-            [GRASP_AHEAD_M + SPONGE_HALF_M - squeeze, -0.042],
+            [
+                GRASP_AHEAD_M - SPONGE_HALF_M + squeeze + 0.004,
+                0.08,
+                -0.051,
+            ],
+            [GRASP_AHEAD_M + SPONGE_HALF_M - squeeze, -0.051],
         );
-        let depth_m = rng.random_range(0.0045..0.0065);
+        let depth_m = rng.random_range(0.0025..0.0035);
         let pace = rng.random_range(0.9..1.1);
         let mut demo = Self {
             script: WaypointScript::new(env.controller().target().clone()),
@@ -156,7 +204,7 @@ impl WipeDemo {
             pace,
             place_clear_m: rng.random_range(0.03..0.045),
             place_dx_m: rng.random_range(-0.015..0.015),
-            in_hand: Vector2::new(GRASP_AHEAD_M, 0.0),
+            in_hand: held(),
         };
         let phase = [
             rng.random_range(-0.006..0.006),
@@ -175,11 +223,11 @@ impl WipeDemo {
     }
 
     /// Stage 1: grasp, carry onto the plate and wipe three rows. Positions of the held
-    /// phases are for the sponge sitting GRASP_AHEAD_M ahead of the end-effector.
+    /// phases are for the sponge sitting at [`held`] from the end-effector.
     fn raster(&self, start: Target, [phase_x, phase_y]: [f64; 2]) -> WaypointScript {
         let (pace, closed) = (self.pace, &self.closed);
         let s = Vector3::from(self.layout.sponge);
-        let grasp = Vector3::new(s.x - GRASP_AHEAD_M, s.y, self.grasp_z_m);
+        let grasp = Vector3::new(s.x - GRASP_AHEAD_M, s.y - GRASP_SIDE_M, self.grasp_z_m);
         let up = Vector3::new(0.0, 0.0, 0.07);
         let mut sc = WaypointScript::new(start)
             .then("approach", self.target(&self.open, grasp + up), 2.0 * pace)
@@ -189,7 +237,7 @@ impl WipeDemo {
             .then("lift", self.target(closed, grasp + up), 1.0 * pace);
         let c = Vector3::new(
             self.layout.dish[0] - GRASP_AHEAD_M,
-            self.layout.dish[1],
+            self.layout.dish[1] - GRASP_SIDE_M,
             0.0,
         );
         let press_z = grasp.z + DISH_TOP_M - self.depth_m;
@@ -240,7 +288,7 @@ impl WipeDemo {
             .map(|(_, c)| (p + q * c).xy())
             .collect();
         let mut sc = WaypointScript::new(start.clone());
-        let mut at = start.ee_pos.xy() + Vector2::new(GRASP_AHEAD_M, 0.0);
+        let mut at = start.ee_pos.xy() + held();
         let mut t = now_secs;
         for _ in 0..TOUCH_UP_CELLS {
             let Some(k) = (0..left.len())
@@ -253,7 +301,7 @@ impl WipeDemo {
             if t + secs > TOUCH_UP_END_SECS {
                 break;
             }
-            let ee = cell - Vector2::new(GRASP_AHEAD_M, 0.0);
+            let ee = cell - held();
             sc.push(
                 "touch",
                 self.target(&self.closed, Vector3::new(ee.x, ee.y, start.ee_pos.z)),
@@ -278,7 +326,7 @@ impl WipeDemo {
         );
         let edge = 1.0 / ((local.x / a).powi(2) + (local.y / b).powi(2)).sqrt();
         let spot = Vector2::new(p.x + self.place_dx_m, p.y + edge + self.place_clear_m);
-        let ee = spot - Vector2::new(GRASP_AHEAD_M, 0.0);
+        let ee = spot - held();
         let over = self.grasp_z_m + DISH_TOP_M + 0.06;
         let (pace, closed) = (self.pace, &self.closed);
         let from = sc.last().ee_pos;
@@ -318,7 +366,7 @@ impl WipeDemo {
     /// put it down beside the plate.
     fn regrasp(&mut self, env: &RobotSim, start: Target, now_secs: f64) {
         let s = self.sponge.centre(env.sim());
-        let grasp = Vector3::new(s.x - GRASP_AHEAD_M, s.y, s.z + GRASP_DZ_M);
+        let grasp = Vector3::new(s.x - GRASP_AHEAD_M, s.y - GRASP_SIDE_M, s.z + GRASP_DZ_M);
         let up = Vector3::new(0.0, 0.0, 0.06);
         let pace = self.pace;
         let from = start.ee_pos;
@@ -337,7 +385,7 @@ impl WipeDemo {
             .then("re_close", self.target(&self.closed, grasp), 0.9 * pace)
             .then("re_settle", self.target(&self.closed, grasp), 0.3);
         self.script = self.put_down(env, sc);
-        self.in_hand = Vector2::new(GRASP_AHEAD_M, 0.0);
+        self.in_hand = held();
         self.stage = Stage::Regrasp;
         self.stage_t0_secs = now_secs;
     }
@@ -396,7 +444,7 @@ impl Demonstrator for WipeDemo {
             self.in_hand += 0.2 * (rel - self.in_hand);
         }
         if held || matches!(phase, "set_down" | "release" | "retract") {
-            let shift = Vector2::new(GRASP_AHEAD_M, 0.0) - self.in_hand;
+            let shift = self::held() - self.in_hand;
             target.ee_pos.x += shift.x;
             target.ee_pos.y += shift.y;
         }
