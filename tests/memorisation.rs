@@ -30,11 +30,12 @@
 //!   jobs; now 90 s), 8 / 10 after 2,000, and after 3,000 10 / 10 in a run resumed from
 //!   2,000 but 8 / 10 (timeouts) trained straight through with the sensor CNN's
 //!   channels-last arithmetic: at the edge; 10 / 10 after 4,000 (one run, 9.5 min beside
-//!   another job).
+//!   another job). Since the sensor CNN sees the Digit360 images pooled 4×
+//!   (`tactile_encoder.downsample`, cpu-state's): DP-ST 10 / 10 after 3,000 (209 s) and
+//!   CGP-S 10 / 10 after 4,000 (297 s), beside another job.
 //!
-//! Box-flip and egg pass for all three methods and run in the suite, each method with
-//! the diffusion steps of [`diffusion_steps`]. Box-flip-allegro is marked ignored with its
-//! figures, and runs with `cargo test --release --test memorisation -- --include-ignored`.
+//! All three tasks pass for all three methods and run in the suite, each method with the
+//! diffusion steps of [`diffusion_steps`].
 
 use std::path::{Path, PathBuf};
 
@@ -201,9 +202,6 @@ fn every_method_replays_its_one_egg_demo() {
 }
 
 #[test]
-#[ignore = "open (issue 27): on box-flip-allegro DP-S and DP-ST reach 10 / 10 (1,000 and \
-            3,000 diffusion steps), CGP-S 8 / 10 at 3,000 and 10 / 10 at 4,000 in one run: \
-            to be confirmed before it joins the suite (about 20 min)"]
 fn every_method_replays_its_one_box_flip_allegro_demo() {
     rung("box-flip-allegro", &["dp-vm", "dp-vt", "cgp"]);
 }
