@@ -187,16 +187,22 @@ fn hand_object_sensed_share(task: &str, demos: u64) -> f64 {
     felt / on_objects
 }
 
+/// Asserts that the taxels sense at least `floor` of the hand–object force of 3 seeded
+/// demos of `task`, printing the share.
+fn assert_sensed_share_at_least(task: &str, floor: f64) {
+    let share = hand_object_sensed_share(task, 3);
+    eprintln!(
+        "{task}: {:.1} % of the hand–object force sensed",
+        100.0 * share
+    );
+    assert!(share >= floor, "{task}: {share}");
+}
+
 /// Issue 28's first acceptance figure, on the DG-5F task whose demonstrator touches with
 /// the skin: the taxels feel at least 80 % of the hand–object force of its demos.
 #[test]
 fn the_egg_demos_taxels_sense_most_of_the_hand_object_force() {
-    let share = hand_object_sensed_share("egg", 3);
-    eprintln!(
-        "egg: {:.1} % of the hand–object force sensed",
-        100.0 * share
-    );
-    assert!(share >= 0.8, "egg: {share}");
+    assert_sensed_share_at_least("egg", 0.8);
 }
 
 /// Dish-wipe's grasp holds the sponge with the thumb's distal pad and the index and middle
@@ -205,10 +211,5 @@ fn the_egg_demos_taxels_sense_most_of_the_hand_object_force() {
 /// curled over the sponge's top edge, sensed 24.5 %).
 #[test]
 fn the_dish_wipe_demos_taxels_sense_most_of_the_pinch() {
-    let share = hand_object_sensed_share("dish-wipe", 3);
-    eprintln!(
-        "dish-wipe: {:.1} % of the hand–object force sensed",
-        100.0 * share
-    );
-    assert!(share >= 0.55, "dish-wipe: {share}");
+    assert_sensed_share_at_least("dish-wipe", 0.55);
 }

@@ -1,6 +1,7 @@
 //! The dish-wipe demonstrator: pinch the sponge between the thumb's distal pad (behind
-//! it) and the index and middle fingers hooked over its front edge, lift it onto the plate, press it down by
-//! commanding the compliant arm below the contact height and wipe a raster of passes that
+//! it) and the index and middle fingers hooked over its front edge, lift it onto the
+//! plate, press it down by commanding the compliant arm below the contact height and wipe
+//! a raster of passes that
 //! covers the dirt, go back over the cells still dirty, then lift the sponge just over the
 //! rim, set it down beside the plate (on the +y side, where the raster ends), let go and
 //! retract.
@@ -103,8 +104,8 @@ pub struct WipeDemo {
     /// below the current contact height at every policy step, so the press is about the
     /// arm's stiffness times this depth (2,000 N/m × 2.5–3.5 mm: 5–7 N). The pinch holds
     /// the sponge by friction alone (no palm on its top): at 4.5–6.5 mm it slid up in the
-    /// hand until the fingertips pressed the plate, a fifth of all the hand's force, which no
-    /// taxel senses. Deeper presses (12–18 mm, tuned under the `osc` law) squashed the
+    /// hand until the fingertips pressed the plate (42 % of all the hand's force on 3 demos,
+    /// which no taxel senses). Deeper presses (12–18 mm, tuned under the `osc` law) squashed the
     /// sponge until the fingertips reached the plate and dragged it along.
     depth_m: f64,
     /// Hand joints: open and squeezing.
@@ -125,6 +126,13 @@ pub struct WipeDemo {
 /// The sponge centre's offset from the end-effector in the xy plane while held, m.
 fn held() -> Vector2<f64> {
     Vector2::new(GRASP_AHEAD_M, GRASP_SIDE_M)
+}
+
+/// The end-effector position, at height `z_m`, that holds the sponge's centre over
+/// `centre_xy` (world, m).
+fn ee_holding(centre_xy: Vector2<f64>, z_m: f64) -> Vector3<f64> {
+    let ee = centre_xy - held();
+    Vector3::new(ee.x, ee.y, z_m)
 }
 
 /// Hand joints putting the thumb tip at `thumb` ((x ahead, y, z) of the end-effector, m)
@@ -227,7 +235,7 @@ impl WipeDemo {
     fn raster(&self, start: Target, [phase_x, phase_y]: [f64; 2]) -> WaypointScript {
         let (pace, closed) = (self.pace, &self.closed);
         let s = Vector3::from(self.layout.sponge);
-        let grasp = Vector3::new(s.x - GRASP_AHEAD_M, s.y - GRASP_SIDE_M, self.grasp_z_m);
+        let grasp = ee_holding(s.xy(), self.grasp_z_m);
         let up = Vector3::new(0.0, 0.0, 0.07);
         let mut sc = WaypointScript::new(start)
             .then("approach", self.target(&self.open, grasp + up), 2.0 * pace)
@@ -235,11 +243,7 @@ impl WipeDemo {
             .then("close", self.target(closed, grasp), 1.0 * pace)
             .then("settle", self.target(closed, grasp), 0.4)
             .then("lift", self.target(closed, grasp + up), 1.0 * pace);
-        let c = Vector3::new(
-            self.layout.dish[0] - GRASP_AHEAD_M,
-            self.layout.dish[1] - GRASP_SIDE_M,
-            0.0,
-        );
+        let c = ee_holding(Vector2::new(self.layout.dish[0], self.layout.dish[1]), 0.0);
         let press_z = grasp.z + DISH_TOP_M - self.depth_m;
         let rows = [-0.025, 0.0, 0.025];
         let reach = 0.042;
@@ -301,10 +305,9 @@ impl WipeDemo {
             if t + secs > TOUCH_UP_END_SECS {
                 break;
             }
-            let ee = cell - held();
             sc.push(
                 "touch",
-                self.target(&self.closed, Vector3::new(ee.x, ee.y, start.ee_pos.z)),
+                self.target(&self.closed, ee_holding(cell, start.ee_pos.z)),
                 secs,
             );
             (at, t) = (cell, t + secs);
@@ -326,11 +329,10 @@ impl WipeDemo {
         );
         let edge = 1.0 / ((local.x / a).powi(2) + (local.y / b).powi(2)).sqrt();
         let spot = Vector2::new(p.x + self.place_dx_m, p.y + edge + self.place_clear_m);
-        let ee = spot - held();
         let over = self.grasp_z_m + DISH_TOP_M + 0.06;
         let (pace, closed) = (self.pace, &self.closed);
         let from = sc.last().ee_pos;
-        let place = Vector3::new(ee.x, ee.y, self.grasp_z_m);
+        let place = ee_holding(spot, self.grasp_z_m);
         sc.then(
             "raise",
             self.target(closed, Vector3::new(from.x, from.y, over)),
@@ -338,7 +340,7 @@ impl WipeDemo {
         )
         .then(
             "to_side",
-            self.target(closed, Vector3::new(ee.x, ee.y, over)),
+            self.target(closed, ee_holding(spot, over)),
             1.2 * pace,
         )
         .then(
@@ -366,7 +368,7 @@ impl WipeDemo {
     /// put it down beside the plate.
     fn regrasp(&mut self, env: &RobotSim, start: Target, now_secs: f64) {
         let s = self.sponge.centre(env.sim());
-        let grasp = Vector3::new(s.x - GRASP_AHEAD_M, s.y - GRASP_SIDE_M, s.z + GRASP_DZ_M);
+        let grasp = ee_holding(s.xy(), s.z + GRASP_DZ_M);
         let up = Vector3::new(0.0, 0.0, 0.06);
         let pace = self.pace;
         let from = start.ee_pos;
@@ -434,17 +436,17 @@ impl Demonstrator for WipeDemo {
         let (mut target, phase) = self.script.at(now - self.stage_t0_secs);
         self.phase = phase;
         let ee = env.robot().ee_pose(env.sim()).0;
-        let held = matches!(
+        let holding = matches!(
             phase,
             "carry" | "press" | "wipe" | "shift" | "touch" | "raise" | "to_side"
         );
-        if held {
+        if holding {
             // Follow the sponge's slip in the hand (low-pass, so contact jitter is ignored).
             let rel = (self.sponge.centre(env.sim()) - ee).xy();
             self.in_hand += 0.2 * (rel - self.in_hand);
         }
-        if held || matches!(phase, "set_down" | "release" | "retract") {
-            let shift = self::held() - self.in_hand;
+        if holding || matches!(phase, "set_down" | "release" | "retract") {
+            let shift = held() - self.in_hand;
             target.ee_pos.x += shift.x;
             target.ee_pos.y += shift.y;
         }
